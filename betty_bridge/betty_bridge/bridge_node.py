@@ -1,0 +1,40 @@
+"""bridge_node: serial bridge to the CM-2+ firmware
+
+Thin ROS adapter; the maths lives in modules that never import rclpy.
+"""
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+
+class BridgeNode(Node):
+
+    def __init__(self):
+        super().__init__('bridge_node')
+
+        self.declare_parameter('port', '/dev/ttyUSB0')
+        self.declare_parameter('baud', 57600)
+        self.declare_parameter('protocol', 'full10')
+        self.declare_parameter('rate_hz', 50.0)
+
+        self.joint_pub = self.create_publisher(JointState, '/joint_states', 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(JointTrajectory, '/betty/joint_trajectory', lambda m: None, 10)
+        self.create_subscription(JointState, '/betty/joint_command', lambda m: None, 10)
+        self.get_logger().warn('bridge_node cannot yet: open the serial link (protocol not built yet)')
+
+
+def main(args=None):
+    try:
+        with rclpy.init(args=args):
+            rclpy.spin(BridgeNode())
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+
+
+if __name__ == '__main__':
+    main()

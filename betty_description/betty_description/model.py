@@ -1,0 +1,376 @@
+"""Typed access to `config/betty.yaml`, the one robot table.
+
+`load()` returns a `RobotModel`; a bad file raises `ModelError` naming the key path.
+Nothing here imports rclpy.
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import pathlib
+from typing import Any
+
+import numpy as np
+import yaml
+
+
+
+def _default_path() -> pathlib.Path:
+    """The source tree's config (pip -e / a checkout), else the colcon-installed share."""
+    here = pathlib.Path(__file__).resolve().parent.parent / 'config' / 'betty.yaml'
+    if here.exists():
+        return here
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return pathlib.Path(get_package_share_directory('betty_description'),
+                            'config', 'betty.yaml')
+    except (ImportError, LookupError):
+        return here
+
+
+DEFAULT_PATH = _default_path()
+ARMS = ('right', 'left')
+
+
+class ModelError(ValueError):
+    """betty.yaml is missing a key, has a wrong type or an inconsistent value."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ServoModel:
+    name: str
+    stall_torque_nm: float
+    max_speed_rad_s: float
+    mass_kg: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Joint:
+    name: str
+    servo_id: int
+    model: ServoModel
+    direction: int          # +1 or -1
+    zero_offset_rad: float  # joint angle at servo position 512
+    min_rad: float
+    max_rad: float
+
+
+@dataclasses.dataclass(frozen=True)
+class DhRow:
+    """One row of paper Table 2: D = Rz(theta) Tz(d) Tx(a) Rx(alpha)."""
+    a_m: float
+    alpha_rad: float
+    d_m: float
+    joint: str
+
+
+@dataclasses.dataclass(frozen=True)
+class DrawingArea:
+    width_m: float     # W'
+    height_m: float    # H'
+    x_start_m: float   # x'_start
+    z_end_m: float     # z'_end
+
+
+@dataclasses.dataclass(frozen=True)
+class Board:
+    center_m: tuple     # (3,) frame torso
+    size_m: tuple       # (3,) x depth, y thickness, z width
+    pen_lift_m: float
+
+    @property
+    def top_y_m(self) -> float:
+        return self.center_m[1] + 0.5 * self.size_m[1]
+
+
+@dataclasses.dataclass(frozen=True)
+class Camera:
+    width_px: int
+    height_px: int
+    fovy_rad: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Dynamixel:
+    position_units: int
+    position_range_rad: float
+    speed_unit_rad_s: float
+    load_unit_fraction: float
+
+    @property
+    def position_unit_rad(self) -> float:
+        return self.position_range_rad / self.position_units
+
+    @property
+    def center(self) -> int:
+        return self.position_units // 2
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotModel:
+    path: pathlib.Path
+    l0_m: float
+    l1_m: float
+    t0_m: float
+    t1_m: float
+    dh: dict                # arm -> tuple[DhRow, DhRow, DhRow]
+    servo_models: dict      # name -> ServoModel
+    dynamixel: Dynamixel
+    joints: tuple           # tuple[Joint], servo-ID order
+    poses: dict             # name -> {joint name: rad}
+    body: dict
+    board: Board
+    drawing_area: DrawingArea
+    camera: Camera
+    raw: dict
+
+    # -- joints ---------------------------------------------------------------------------
+    @property
+    def joint_names(self) -> list:
+        return [j.name for j in self.joints]
+
+    def joint(self, name: str) -> Joint:
+        for j in self.joints:
+            if j.name == name:
+                return j
+        raise KeyError(f'no joint {name!r} in {self.path}; known: {self.joint_names}')
+
+    def arm_joint_names(self, arm: str = 'right') -> list:
+        _check_arm(arm)
+        return [row.joint for row in self.dh[arm]]
+
+    def limits_rad(self, names=None) -> np.ndarray:
+        """(n, 2) [min, max] joint limits [rad] for `names` (default: all, ID order)."""
+        names = self.joint_names if names is None else names
+        return np.array([[self.joint(n).min_rad, self.joint(n).max_rad] for n in names])
+
+    def arm_limits_rad(self, arm: str = 'right') -> np.ndarray:
+        return self.limits_rad(self.arm_joint_names(arm))
+
+    def shoulder_offset_m(self, arm: str = 'right') -> np.ndarray:
+        """(3,) T_R / T_L translation, frame torso."""
+        _check_arm(arm)
+        sign = 1.0 if arm == 'right' else -1.0
+        return np.array([self.t0_m, 0.0, sign * self.t1_m])
+
+    def pose(self, name: str) -> np.ndarray:
+        """(10,) joint angles [rad] of a named pose, ID order."""
+        if name not in self.poses:
+            raise KeyError(f'no pose {name!r} in {self.path}; known: {sorted(self.poses)}')
+        values = self.poses[name]
+        return np.array([values.get(n, 0.0) for n in self.joint_names])
+
+    # -- servo units (the edge between SI and Dynamixel) ----------------------------------
+    def rad_to_position(self, q_rad, names=None) -> np.ndarray:
+        """(..., n) joint angles [rad] -> (..., n) Dynamixel positions, float (unrounded).
+
+        Not clamped: callers clamp to limits first, then round and clip to 0..1023.
+        """
+        names = self.joint_names if names is None else names
+        js = [self.joint(n) for n in names]
+        direction = np.array([j.direction for j in js], dtype=float)
+        offset = np.array([j.zero_offset_rad for j in js])
+        q = np.asarray(q_rad, dtype=float)
+        return self.dynamixel.center + direction * (q - offset) / self.dynamixel.position_unit_rad
+
+    def position_to_rad(self, position, names=None) -> np.ndarray:
+        """(..., n) Dynamixel positions -> (..., n) joint angles [rad]."""
+        names = self.joint_names if names is None else names
+        js = [self.joint(n) for n in names]
+        direction = np.array([j.direction for j in js], dtype=float)
+        offset = np.array([j.zero_offset_rad for j in js])
+        p = np.asarray(position, dtype=float)
+        return offset + direction * (p - self.dynamixel.center) * self.dynamixel.position_unit_rad
+
+    def stall_torques_nm(self, names=None) -> np.ndarray:
+        names = self.joint_names if names is None else names
+        return np.array([self.joint(n).model.stall_torque_nm for n in names])
+
+    def max_speeds_rad_s(self, names=None) -> np.ndarray:
+        names = self.joint_names if names is None else names
+        return np.array([self.joint(n).model.max_speed_rad_s for n in names])
+
+
+def _check_arm(arm):
+    if arm not in ARMS:
+        raise ValueError(f"arm must be 'right' or 'left', got {arm!r}")
+
+
+# -- parsing helpers: each names the key path it was asked for ------------------------------
+def _get(node: Any, key: str, path: str):
+    if not isinstance(node, dict):
+        raise ModelError(f'{path}: expected a mapping, got {type(node).__name__}')
+    if key not in node:
+        raise ModelError(f'{path}.{key}: missing key')
+    return node[key]
+
+
+def _num(node, key, path) -> float:
+    value = _get(node, key, path)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ModelError(f'{path}.{key}: expected a number, got {value!r}')
+    if not math.isfinite(value):
+        raise ModelError(f'{path}.{key}: must be finite, got {value!r}')
+    return float(value)
+
+
+def _pos(node, key, path) -> float:
+    value = _num(node, key, path)
+    if value <= 0:
+        raise ModelError(f'{path}.{key}: must be > 0, got {value!r}')
+    return value
+
+
+def _int(node, key, path) -> int:
+    value = _get(node, key, path)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ModelError(f'{path}.{key}: expected an integer, got {value!r}')
+    return value
+
+
+def _str(node, key, path) -> str:
+    value = _get(node, key, path)
+    if not isinstance(value, str):
+        raise ModelError(f'{path}.{key}: expected a string, got {value!r}')
+    return value
+
+
+def _vec(node, key, path, n=3) -> tuple:
+    value = _get(node, key, path)
+    if (not isinstance(value, list) or len(value) != n
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        raise ModelError(f'{path}.{key}: expected a list of {n} numbers, got {value!r}')
+    return tuple(float(v) for v in value)
+
+
+def parse(raw: dict, path: pathlib.Path = DEFAULT_PATH) -> RobotModel:
+    """Validate a loaded YAML mapping and build the model; raise ModelError naming the key."""
+    if not isinstance(raw, dict):
+        raise ModelError(f'{path}: top level must be a mapping')
+    geo = _get(raw, 'geometry', 'betty')
+    geometry = {k: _pos(geo, k, 'geometry') for k in ('l0_m', 'l1_m', 't0_m', 't1_m')}
+    geometry['t0_m'] = _num(geo, 't0_m', 'geometry')
+
+    servo_models = {}
+    for name, node in _get(raw, 'servo_models', 'betty').items():
+        p = f'servo_models.{name}'
+        servo_models[name] = ServoModel(name, _pos(node, 'stall_torque_nm', p),
+                                        _pos(node, 'max_speed_rad_s', p), _pos(node, 'mass_kg', p))
+
+    dxl = _get(raw, 'dynamixel', 'betty')
+    dynamixel = Dynamixel(_int(dxl, 'position_units', 'dynamixel'),
+                          _pos(dxl, 'position_range_rad', 'dynamixel'),
+                          _pos(dxl, 'speed_unit_rad_s', 'dynamixel'),
+                          _pos(dxl, 'load_unit_fraction', 'dynamixel'))
+
+    joints = []
+    joint_list = _get(raw, 'joints', 'betty')
+    if not isinstance(joint_list, list) or not joint_list:
+        raise ModelError('joints: expected a non-empty list')
+    half_range = 0.5 * dynamixel.position_range_rad
+    for i, node in enumerate(joint_list):
+        p = f'joints[{i}]'
+        name = _str(node, 'name', p)
+        p = f'joints[{i}]({name})'
+        model_name = _str(node, 'model', p)
+        if model_name not in servo_models:
+            raise ModelError(f'{p}.model: unknown servo model {model_name!r}; '
+                             f'known: {sorted(servo_models)}')
+        direction = _int(node, 'direction', p)
+        if direction not in (1, -1):
+            raise ModelError(f'{p}.direction: must be 1 or -1, got {direction}')
+        j = Joint(name, _int(node, 'id', p), servo_models[model_name], direction,
+                  _num(node, 'zero_offset_rad', p), _num(node, 'min_rad', p),
+                  _num(node, 'max_rad', p))
+        if j.min_rad > j.max_rad:
+            raise ModelError(f'{p}.min_rad: min {j.min_rad} > max {j.max_rad}')
+        if (j.min_rad < j.zero_offset_rad - half_range - 1e-9
+                or j.max_rad > j.zero_offset_rad + half_range + 1e-9):
+            raise ModelError(f'{p}.min_rad/max_rad: [{j.min_rad}, {j.max_rad}] leaves the '
+                             f'servo range {j.zero_offset_rad} +- {half_range:.3f} rad')
+        joints.append(j)
+    ids = [j.servo_id for j in joints]
+    if ids != list(range(1, len(joints) + 1)):
+        raise ModelError(f'joints: servo ids must be 1..{len(joints)} in order, got {ids}')
+    names = [j.name for j in joints]
+    if len(set(names)) != len(names):
+        raise ModelError(f'joints: duplicate joint names in {names}')
+
+    dh = {}
+    dh_node = _get(raw, 'dh', 'betty')
+    for arm in ARMS:
+        rows = _get(dh_node, arm, 'dh')
+        if not isinstance(rows, list) or len(rows) != 3:
+            raise ModelError(f'dh.{arm}: expected 3 rows, got {rows!r}')
+        parsed = []
+        for i, row in enumerate(rows):
+            p = f'dh.{arm}[{i}]'
+            lengths = {}
+            for key in ('a_m', 'd_m'):
+                value = _get(row, key, p)
+                if isinstance(value, str):
+                    if value not in geometry:
+                        raise ModelError(f'{p}.{key}: unknown geometry key {value!r}')
+                    value = geometry[value]
+                elif isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise ModelError(f'{p}.{key}: expected a number or geometry key, '
+                                     f'got {value!r}')
+                lengths[key] = float(value)
+            jname = _str(row, 'joint', p)
+            if jname not in names:
+                raise ModelError(f'{p}.joint: unknown joint {jname!r}')
+            parsed.append(DhRow(lengths['a_m'], _num(row, 'alpha_rad', p), lengths['d_m'],
+                                jname))
+        dh[arm] = tuple(parsed)
+
+    poses = {}
+    for pname, values in _get(raw, 'poses', 'betty').items():
+        if not isinstance(values, dict):
+            raise ModelError(f'poses.{pname}: expected a mapping of joint name to rad')
+        for jname in values:
+            if jname not in names:
+                raise ModelError(f'poses.{pname}.{jname}: unknown joint')
+            _num(values, jname, f'poses.{pname}')
+        poses[pname] = {k: float(v) for k, v in values.items()}
+    if 'home' not in poses:
+        raise ModelError('poses.home: missing key')
+
+    body = _get(raw, 'body', 'betty')
+    for key in ('upper_arm_radius_m', 'forearm_radius_m', 'pen_length_m', 'pen_radius_m',
+                'head_height_m'):
+        _pos(body, key, 'body')
+    _vec(body, 'torso_size_m', 'body')
+    _vec(body, 'torso_center_m', 'body')
+
+    b = _get(raw, 'board', 'betty')
+    board = Board(_vec(b, 'center_m', 'board'), _vec(b, 'size_m', 'board'),
+                  _pos(b, 'pen_lift_m', 'board'))
+    a = _get(raw, 'drawing_area', 'betty')
+    area = DrawingArea(_pos(a, 'width_m', 'drawing_area'), _pos(a, 'height_m', 'drawing_area'),
+                       _num(a, 'x_start_m', 'drawing_area'), _num(a, 'z_end_m', 'drawing_area'))
+    c = _get(raw, 'camera', 'betty')
+    camera = Camera(_int(c, 'width_px', 'camera'), _int(c, 'height_px', 'camera'),
+                    _pos(c, 'fovy_rad', 'camera'))
+
+    return RobotModel(path=pathlib.Path(path), dh=dh, servo_models=servo_models,
+                      dynamixel=dynamixel, joints=tuple(joints), poses=poses, body=body,
+                      board=board, drawing_area=area, camera=camera, raw=raw, **geometry)
+
+
+def load(path=None) -> RobotModel:
+    """Load and validate betty.yaml (default: the packaged one)."""
+    path = pathlib.Path(path) if path is not None else DEFAULT_PATH
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ModelError(f'{path}: cannot read robot model: {exc}') from exc
+    except yaml.YAMLError as exc:
+        raise ModelError(f'{path}: not valid YAML: {exc}') from exc
+    return parse(raw, path)
+
+
+@functools.lru_cache(maxsize=None)
+def default() -> RobotModel:
+    """The packaged model, loaded once."""
+    return load()

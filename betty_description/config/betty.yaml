@@ -1,0 +1,109 @@
+# Betty: the one robot table. Every number about the robot lives here; the MJCF, URDF,
+# firmware joint-limit header and all nodes are generated from / read from this file.
+#
+# Frame `torso` (origin O of the paper, Fig. 5): at shoulder height on the body's mid-plane.
+#   x forward, y up, z to the robot's right (right-handed). The shoulders sit at
+#   T_R = Trans(t0, 0, +t1) and T_L = Trans(t0, 0, -t1) (paper §4.1).
+# DH (paper Table 2, standard convention, eq. 6): D_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i).
+#   With all angles zero an arm points straight forward (+x); shoulder frontal swings it in
+#   the sagittal plane (negative = down), shoulder lateral abducts it, the elbow flexes it
+#   (negative = forward/up when the arm hangs).
+# Units: SI (m, rad, s, N*m). Values marked "estimate" are not given by the paper (it gives
+#   link lengths only as symbols) and were chosen to match RX-64 bracket arms of this size.
+
+schema_version: 1
+
+geometry:
+  l0_m: 0.17          # estimate: upper arm, shoulder-lateral axis to elbow axis (Table 2 a_2)
+  l1_m: 0.20          # estimate: forearm, elbow axis to pen tip, pen included (Table 2 a_3)
+  t0_m: 0.03          # estimate: shoulder axes forward of O (T_R, T_L)
+  t1_m: 0.15          # estimate: half shoulder width, O to each shoulder along z (T_R, T_L)
+
+# Paper Table 2: rows 1-3 are the right arm, rows 4-6 the left arm (same numbers).
+# a_m and d_m name a geometry key or hold a number; alpha in radians.
+dh:
+  right:
+    - {a_m: 0.0,  alpha_rad: 1.5707963267948966, d_m: 0.0, joint: r_shoulder_frontal}
+    - {a_m: l0_m, alpha_rad: 1.5707963267948966, d_m: 0.0, joint: r_shoulder_lateral}
+    - {a_m: l1_m, alpha_rad: 0.0,                d_m: 0.0, joint: r_elbow}
+  left:
+    - {a_m: 0.0,  alpha_rad: 1.5707963267948966, d_m: 0.0, joint: l_shoulder_frontal}
+    - {a_m: l0_m, alpha_rad: 1.5707963267948966, d_m: 0.0, joint: l_shoulder_lateral}
+    - {a_m: l1_m, alpha_rad: 0.0,                d_m: 0.0, joint: l_elbow}
+
+# Servo models (Robotis AX-12 and RX-64 manuals).
+servo_models:
+  AX-12:
+    stall_torque_nm: 1.5          # manual: 16.5 kgf*cm at 12 V
+    max_speed_rad_s: 5.34         # manual: 0.196 s / 60 deg at 12 V, no load
+    mass_kg: 0.055
+  RX-64:
+    stall_torque_nm: 5.3          # manual: 64.4 kgf*cm at 15 V (the paper's lower bound)
+    max_speed_rad_s: 6.67         # manual: 0.157 s / 60 deg at 18 V, no load
+    mass_kg: 0.125
+
+# Dynamixel units shared by both models.
+dynamixel:
+  position_units: 1024            # 0..1023 over 300 deg; 512 = centre
+  position_range_rad: 5.235987755982989   # 300 deg
+  speed_unit_rad_s: 0.011623892818282235  # 0.111 rpm per Moving Speed unit
+  load_unit_fraction: 0.0009775171065493646  # Present Load: 1/1023 of max torque per unit
+
+# Joints in servo-ID order (IDs 1-10: head, then right arm, then left arm). This order is
+# the order of the ten positions in every SYNC_WRITE frame.
+#   direction: +1 if increasing servo position increases the joint angle, -1 if mirrored.
+#   zero_offset_rad: joint angle [rad] at servo position 512 (estimate: assembly-dependent,
+#     calibrate on the robot).
+#   limits: joint angle range [rad]; always inside the servo's own +-150 deg about the offset.
+joints:
+  - {name: head_pan,           id: 1,  model: AX-12, direction: 1,  zero_offset_rad: 0.0,  min_rad: -1.4, max_rad: 1.4}
+  - {name: head_tilt,          id: 2,  model: AX-12, direction: 1,  zero_offset_rad: 0.0,  min_rad: -0.6, max_rad: 0.6}
+  - {name: head_swing,         id: 3,  model: AX-12, direction: 1,  zero_offset_rad: 0.0,  min_rad: -0.5, max_rad: 0.5}
+  - {name: mouth,              id: 4,  model: AX-12, direction: 1,  zero_offset_rad: 0.0,  min_rad: 0.0,  max_rad: 0.5}
+  - {name: r_shoulder_frontal, id: 5,  model: RX-64, direction: 1,  zero_offset_rad: -0.7, min_rad: -2.6, max_rad: 1.2}
+  - {name: r_shoulder_lateral, id: 6,  model: RX-64, direction: 1,  zero_offset_rad: 0.5,  min_rad: -0.5, max_rad: 1.6}
+  - {name: r_elbow,            id: 7,  model: RX-64, direction: 1,  zero_offset_rad: -1.0, min_rad: -2.3, max_rad: 0.1}
+  - {name: l_shoulder_frontal, id: 8,  model: RX-64, direction: -1, zero_offset_rad: -0.7, min_rad: -2.6, max_rad: 1.2}
+  - {name: l_shoulder_lateral, id: 9,  model: RX-64, direction: -1, zero_offset_rad: -0.5, min_rad: -1.6, max_rad: 0.5}
+  - {name: l_elbow,            id: 10, model: RX-64, direction: -1, zero_offset_rad: -1.0, min_rad: -2.3, max_rad: 0.1}
+
+# Named poses [rad], by joint name; joints left out are 0.
+poses:
+  home:        # arms at the sides, forearms forward: the hands stay above the board
+    r_shoulder_frontal: -1.5707963267948966
+    r_elbow: -1.5707963267948966
+    l_shoulder_frontal: -1.5707963267948966
+    l_elbow: -1.5707963267948966
+
+# Body geometry for the model (estimates), in frame torso.
+body:
+  torso_size_m: [0.12, 0.30, 0.22]      # box: depth (x), height (y), width (z)
+  torso_center_m: [0.0, -0.16, 0.0]
+  head_height_m: 0.12                   # head pan axis above O
+  upper_arm_radius_m: 0.025
+  forearm_radius_m: 0.022
+  pen_length_m: 0.06                    # pen tip protrudes this far past the forearm geometry
+  pen_radius_m: 0.005
+
+# The drawing board: a horizontal board in front of the right arm (the drawing plane is the
+# XZ-plane of the right-arm frame, paper §4.5). Its top surface is the sheet.
+board:
+  center_m: [0.20, -0.23, 0.15]         # centre of the board box, frame torso
+  size_m: [0.24, 0.02, 0.24]            # x (depth), y (thickness), z (width); top at y = -0.22
+  pen_lift_m: 0.015                     # pen-up poses stand this far above the sheet
+
+# Drawing area on the sheet, in the right-arm frame (origin at the right shoulder), paper
+# eq. 14-15: x' = x * W'/W + x'_start (image column -> forward), z' = z * H'/H - z'_end
+# (image row -> to the robot's right). A person at the robot's right side sees the portrait
+# upright. Every point is reachable within the joint limits (tested).
+drawing_area:
+  width_m: 0.12        # W'
+  height_m: 0.12       # H'
+  x_start_m: 0.10      # x'_start: near edge of the drawing area, forward of the right shoulder
+  z_end_m: 0.06        # z'_end: first image row lies 0.06 m toward the body from the shoulder
+
+# Head camera (the Logitech QuickCam Orbit on the pan/tilt head).
+camera:
+  width_px: 640
+  height_px: 480
+  fovy_rad: 0.7853981633974483          # 45 deg vertical field of view (estimate)

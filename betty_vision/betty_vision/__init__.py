@@ -1,0 +1,1 @@
+"""betty_vision."""

@@ -1,0 +1,40 @@
+import os
+
+from setuptools import find_packages
+from setuptools import setup
+
+package_name = 'betty_vision'
+
+
+def data_tree(folder):
+    """(install dir, [files]) pairs for every file under folder, for share/<package>."""
+    pairs = []
+    for root, _, files in os.walk(folder):
+        if files:
+            pairs.append((os.path.join('share', package_name, root),
+                          [os.path.join(root, f) for f in files]))
+    return pairs
+
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='Betty maintainers',
+    maintainer_email='betty@example.org',
+    description='Face detection, edges and drawing-path planning for Betty',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'face_edge_node = betty_vision.face_edge_node:main',
+            'path_planner_node = betty_vision.path_planner_node:main',
+            'image_publisher = betty_vision.image_publisher:main',
+        ],
+    },
+)

@@ -29,7 +29,7 @@ setup(
     zip_safe=True,
     maintainer='Betty maintainers',
     maintainer_email='betty@example.org',
-    description='Betty's robot model: betty.yaml, its loader, and the MJCF/URDF generated from it',
+    description="Betty's robot model: betty.yaml, its loader, and the MJCF/URDF generated from it",
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -45,4 +45,5 @@ if [ "$(cat "$VENV/.packages-hash" 2>/dev/null)" != "$pkg_hash" ]; then
   done
   echo "$pkg_hash" > "$VENV/.packages-hash"
 fi
+ln -sf ../lib/betty_bringup/betty "$VENV/bin/betty"
 echo "setup: ready ($VENV)"

@@ -29,11 +29,15 @@ class BridgeNode(Node):
 
 
 def main(args=None):
+    rclpy.init(args=args)
+    node = BridgeNode()
     try:
-        with rclpy.init(args=args):
-            rclpy.spin(BridgeNode())
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
 
 
 if __name__ == '__main__':

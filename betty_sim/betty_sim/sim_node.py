@@ -29,11 +29,15 @@ class SimNode(Node):
 
 
 def main(args=None):
+    rclpy.init(args=args)
+    node = SimNode()
     try:
-        with rclpy.init(args=args):
-            rclpy.spin(SimNode())
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
 
 
 if __name__ == '__main__':

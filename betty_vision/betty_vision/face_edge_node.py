@@ -27,11 +27,15 @@ class FaceEdgeNode(Node):
 
 
 def main(args=None):
+    rclpy.init(args=args)
+    node = FaceEdgeNode()
     try:
-        with rclpy.init(args=args):
-            rclpy.spin(FaceEdgeNode())
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
 
 
 if __name__ == '__main__':

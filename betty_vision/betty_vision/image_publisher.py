@@ -24,11 +24,15 @@ class ImagePublisher(Node):
 
 
 def main(args=None):
+    rclpy.init(args=args)
+    node = ImagePublisher()
     try:
-        with rclpy.init(args=args):
-            rclpy.spin(ImagePublisher())
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
 
 
 if __name__ == '__main__':

@@ -25,11 +25,15 @@ class PathPlannerNode(Node):
 
 
 def main(args=None):
+    rclpy.init(args=args)
+    node = PathPlannerNode()
     try:
-        with rclpy.init(args=args):
-            rclpy.spin(PathPlannerNode())
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
 
 
 if __name__ == '__main__':

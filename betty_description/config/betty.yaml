@@ -107,3 +107,30 @@ camera:
   width_px: 640
   height_px: 480
   fovy_rad: 0.7853981633974483          # 45 deg vertical field of view (estimate)
+
+# Digital twin only (read by betty_description/mjcf.py and betty_sim; the robot ignores it).
+# All estimates; the reasoning for each number is in betty_sim/README.md ("Servo model").
+twin:
+  timestep_s: 0.002              # physics step (500 Hz): >= 10 steps per servo time constant
+  bridge_rate_hz: 50.0           # rate at which a trajectory is sampled into SYNC_WRITE frames
+  servo_classes:                 # per servo model, joined to servo_models by name
+    AX-12:
+      compliance_slope_units: 16   # position error [units] at which the drive reaches stall
+      kv_nm_s_rad: 0.03            # velocity feedback of the position loop (clamped with kp)
+      armature_kgm2: 0.004         # rotor inertia reflected through the 254:1 gear train
+      frictionloss_nm: 0.01        # gear-train Coulomb friction
+    RX-64:
+      compliance_slope_units: 16
+      kv_nm_s_rad: 0.4
+      armature_kgm2: 0.02          # rotor inertia reflected through the 200:1 gear train
+      frictionloss_nm: 0.03
+  link_mass_kg:                  # structure without servos (servo masses: servo_models)
+    torso: 1.5
+    head: 0.10
+    shoulder_bracket: 0.02
+    upper_arm: 0.05
+    forearm: 0.04
+    pen: 0.01
+  pen_friction: 0.2              # pen tip on paper (Coulomb)
+  ink_tolerance_m: 0.001         # the pen inks when its tip is at most this far above the sheet
+  sheet_px_per_mm: 4             # raster of the sheet image

@@ -1,0 +1,55 @@
+# Host build: the portable core with port/host, the host tests (twice: plain, and under
+# AddressSanitizer + UndefinedBehaviorSanitizer) and libbetty_pid.so for the MuJoCo twin.
+enable_testing()
+
+set(BETTY_SANITIZE -fsanitize=address,undefined -fno-sanitize-recover=all
+    -fno-omit-frame-pointer)
+set(BETTY_HOST_SOURCES ${BETTY_CORE_SOURCES} port/host/port_host.c)
+set(BETTY_INCLUDES ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/port/host
+    ${BETTY_GEN_DIR})
+
+# The core twice: plain and sanitized (every test links one of them).
+foreach(variant plain asan)
+  add_library(betty_core_${variant} STATIC ${BETTY_HOST_SOURCES})
+  add_dependencies(betty_core_${variant} betty_limits)
+  target_include_directories(betty_core_${variant} PUBLIC ${BETTY_INCLUDES})
+  target_compile_options(betty_core_${variant} PRIVATE ${BETTY_WARNINGS})
+  target_compile_definitions(betty_core_${variant} PUBLIC BETTY_HOST=1)
+  if(variant STREQUAL "asan")
+    target_compile_options(betty_core_${variant} PUBLIC ${BETTY_SANITIZE})
+    target_link_options(betty_core_${variant} PUBLIC ${BETTY_SANITIZE})
+  endif()
+endforeach()
+
+# One test file per module; each runs plain and under the sanitizers.
+set(BETTY_HOST_TESTS pid)
+foreach(module ${BETTY_HOST_TESTS})
+  foreach(variant plain asan)
+    set(exe test_${module}_${variant})
+    add_executable(${exe} test/test_${module}.c)
+    target_link_libraries(${exe} PRIVATE betty_core_${variant})
+    target_compile_options(${exe} PRIVATE ${BETTY_WARNINGS})
+    target_compile_definitions(${exe} PRIVATE
+      BETTY_VECTORS_PATH="${CMAKE_CURRENT_SOURCE_DIR}/test/vectors.txt")
+    if(variant STREQUAL "plain")
+      add_test(NAME ${module} COMMAND ${exe})
+    else()
+      add_test(NAME ${module}_asan_ubsan COMMAND ${exe})
+      set_tests_properties(${module}_asan_ubsan PROPERTIES
+        ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1:abort_on_error=1;UBSAN_OPTIONS=print_stacktrace=1")
+    endif()
+  endforeach()
+endforeach()
+
+# libbetty_pid.so: the firmware's PID for the MuJoCo twin (ctypes), from the same pid.c.
+add_library(betty_pid SHARED src/pid.c)
+target_include_directories(betty_pid PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_compile_options(betty_pid PRIVATE ${BETTY_WARNINGS})
+set_target_properties(betty_pid PROPERTIES
+  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}
+  C_VISIBILITY_PRESET default)
+
+# The ctypes view of the library matches the C structs (sizes and a control step).
+add_test(NAME pid_ctypes
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test/check_pid_ctypes.py
+          $<TARGET_FILE:betty_pid>)

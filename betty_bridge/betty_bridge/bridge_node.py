@@ -1,43 +1,276 @@
-"""bridge_node: serial bridge to the CM-2+ firmware
+"""bridge_node: the serial bridge to the CM-2+ firmware (the real robot).
 
-Thin ROS adapter; the maths lives in modules that never import rclpy.
+Subscribes /betty/joint_trajectory (trajectory_msgs/JointTrajectory) and /betty/joint_command
+(sensor_msgs/JointState, direct control); streams SYNC_WRITE frames at `rate_hz` over the
+serial link; publishes /joint_states from the torque reports and /diagnostics.
+Thin ROS adapter: the state machine is `core.BridgeCore`, the port is `link.SerialLink`.
 """
+import threading
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import KeyValue
+from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
-from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
+
+from betty_bridge import core
+from betty_bridge import link
+from betty_bridge import protocol
+from betty_bridge import trajectory
+from betty_description import default
+
+HARDWARE_ID = 'betty_cm2plus'
+MAX_RATE_HZ = 1000.0
+
+
+def _desc(text, read_only=False):
+    return ParameterDescriptor(description=text, read_only=read_only)
 
 
 class BridgeNode(Node):
 
     def __init__(self):
         super().__init__('bridge_node')
+        self.declare_parameter('port', '/dev/ttyUSB0', _desc(
+            'serial device, pty path or pyserial URL (socket://host:port, loop://)', True))
+        self.declare_parameter('baud', 57600, _desc('PC link baud rate, 8N1', True))
+        self.declare_parameter('bits_per_byte', 10.0, _desc(
+            'line bits per byte for write pacing (10 for 8N1; 11 matches simavr)', True))
+        self.declare_parameter('protocol', 'full10', _desc(
+            "SYNC_WRITE form: 'paper8' (0x01, /4) or 'full10' (0x03, 10 bits)"))
+        self.declare_parameter('rate_hz', 50.0, _desc('SYNC_WRITE stream rate [Hz]'))
+        self.declare_parameter('on_invalid', 'reject', _desc(
+            "invalid command: 'reject' the message or 'clamp' it into range"))
+        self.declare_parameter('moving_speed_rad_s', 0.0, _desc(
+            'fixed Moving Speed [rad/s]; 0 = from the motion'))
+        self.declare_parameter('speed_margin', 1.5, _desc(
+            'Moving Speed = needed joint speed x this (>= 1)'))
+        self.declare_parameter('min_speed_rad_s', 0.3, _desc('lowest Moving Speed [rad/s]'))
+        self.declare_parameter('command_speed_rad_s', 1.0, _desc(
+            'Moving Speed of a /betty/joint_command without velocities [rad/s]'))
+        self.declare_parameter('init_timeout_s', 2.0, _desc(
+            'wait this long for a torque report to seed the goals, then use the last/home'))
+        self.declare_parameter('kernel_tick_hz', 0, _desc(
+            'on connect, fix the firmware tick at this rate [Hz]; 0 = leave its PID adaptive'))
+        self.declare_parameter('diagnostics_period_s', 1.0, _desc('/diagnostics period [s]'))
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        for name in ('protocol', 'rate_hz', 'on_invalid', 'moving_speed_rad_s', 'speed_margin',
+                     'min_speed_rad_s', 'command_speed_rad_s', 'init_timeout_s',
+                     'kernel_tick_hz', 'diagnostics_period_s', 'baud', 'bits_per_byte'):
+            error = _check(name, self.get_parameter(name).value)
+            if error:
+                raise ValueError(error)
 
-        self.declare_parameter('port', '/dev/ttyUSB0')
-        self.declare_parameter('baud', 57600)
-        self.declare_parameter('protocol', 'full10')
-        self.declare_parameter('rate_hz', 50.0)
+        self.model = default()
+        self.core = core.BridgeCore(self.model, core.Settings(
+            protocol=self._p('protocol'), on_invalid=self._p('on_invalid'),
+            moving_speed_rad_s=self._p('moving_speed_rad_s'),
+            speed_margin=self._p('speed_margin'), min_speed_rad_s=self._p('min_speed_rad_s'),
+            command_speed_rad_s=self._p('command_speed_rad_s'),
+            init_timeout_s=self._p('init_timeout_s')))
+        self._lock = threading.Lock()
 
         self.joint_pub = self.create_publisher(JointState, '/joint_states', 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(JointTrajectory, '/betty/joint_trajectory', lambda m: None, 10)
-        self.create_subscription(JointState, '/betty/joint_command', lambda m: None, 10)
-        self.get_logger().warn('bridge_node cannot yet: open the serial link (protocol not built yet)')
+        self.create_subscription(JointTrajectory, '/betty/joint_trajectory',
+                                 self._on_trajectory, 10)
+        self.create_subscription(JointState, '/betty/joint_command', self._on_command, 10)
+        self._stream_timer = self.create_timer(1.0 / self._p('rate_hz'), self._tick)
+        self._diag_timer = self.create_timer(self._p('diagnostics_period_s'),
+                                             self._publish_diagnostics)
+
+        self.link = link.SerialLink(self._p('port'), self._p('baud'),
+                                    on_frames=self._on_frames, on_state=self._on_link_state,
+                                    bits_per_byte=self._p('bits_per_byte'))
+        self.link.start()
+        self.get_logger().info(
+            f"opening {self._p('port')} at {self._p('baud')} baud in the background; "
+            f"protocol {self._p('protocol')}, {self._p('rate_hz')} Hz")
+
+    def _p(self, name):
+        return self.get_parameter(name).value
+
+    # -- parameters -----------------------------------------------------------------------
+    def _validate_parameters(self, params):
+        for p in params:
+            error = _check(p.name, p.value)
+            if error:
+                return SetParametersResult(successful=False, reason=error)
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params):
+        names = {p.name for p in params}
+        with self._lock:
+            s = self.core.settings
+            s.protocol = self._p('protocol')
+            s.on_invalid = self._p('on_invalid')
+            s.moving_speed_rad_s = self._p('moving_speed_rad_s')
+            s.speed_margin = self._p('speed_margin')
+            s.min_speed_rad_s = self._p('min_speed_rad_s')
+            s.command_speed_rad_s = self._p('command_speed_rad_s')
+            s.init_timeout_s = self._p('init_timeout_s')
+        if 'rate_hz' in names:
+            self._stream_timer.cancel()
+            self.destroy_timer(self._stream_timer)
+            self._stream_timer = self.create_timer(1.0 / self._p('rate_hz'), self._tick)
+        if 'diagnostics_period_s' in names:
+            self._diag_timer.cancel()
+            self.destroy_timer(self._diag_timer)
+            self._diag_timer = self.create_timer(self._p('diagnostics_period_s'),
+                                                 self._publish_diagnostics)
+        if 'kernel_tick_hz' in names:
+            self._send_kernel()
+
+    # -- link thread callbacks --------------------------------------------------------------
+    def _on_link_state(self, state, detail):
+        now = time.monotonic()
+        with self._lock:
+            if state == 'connected':
+                self.core.on_connected(now)
+                msgs = []
+            elif state == 'disconnected':
+                msgs = self.core.on_disconnected(now)
+            else:
+                msgs = []
+        log = self.get_logger()
+        if state == 'connected':
+            log.info(f'link connected: {detail}; waiting for a torque report to seed goals')
+            self._send_kernel()
+        elif state == 'disconnected':
+            log.warn(f'link down ({detail}); reconnecting with backoff')
+        for m in msgs:
+            log.warn(m)
+
+    def _send_kernel(self):
+        rate = self._p('kernel_tick_hz')
+        if rate > 0:
+            self.link.send(protocol.encode_kernel(protocol.KERNEL_MODE_FIXED, rate),
+                           replace=False)
+
+    def _on_frames(self, frames, t_s):
+        with self._lock:
+            samples = self.core.on_frames(frames, t_s)
+        for s in samples:
+            msg = JointState()
+            msg.header.stamp = self.get_clock().now().to_msg()
+            msg.name = list(self.model.joint_names)
+            msg.position = [float(x) for x in s.position_rad]
+            msg.velocity = [float(x) for x in s.velocity_rad_s]
+            msg.effort = [float(x) for x in s.effort_nm]
+            self.joint_pub.publish(msg)
+
+    # -- executor callbacks ---------------------------------------------------------------
+    def _send(self, frame, now):
+        if frame is not None and self.link.send(frame):
+            self.core.count_sent(now)
+
+    def _tick(self):
+        now = time.monotonic()
+        with self._lock:
+            self._send(self.core.tick(now), now)
+
+    def _report(self, result):
+        log = self.get_logger()
+        for e in result.errors:
+            log.error(e)
+        for f in result.fixes:
+            log.warn(f)
+
+    def _on_trajectory(self, msg):
+        now = time.monotonic()
+        delay_s = 0.0
+        stamp = msg.header.stamp
+        if stamp.sec or stamp.nanosec:
+            delay_s = (Time.from_msg(stamp) - self.get_clock().now()).nanoseconds
+            delay_s = max(0.0, delay_s * 1e-9)
+        times = [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points]
+        positions = [list(p.positions) for p in msg.points]
+        velocities = [list(p.velocities) for p in msg.points]
+        with self._lock:
+            result = self.core.on_trajectory(list(msg.joint_names), times, positions,
+                                             velocities, now, delay_s)
+            if result.accepted:
+                self._send(self.core.tick(now), now)
+        if result.accepted and times:
+            self.get_logger().info(
+                f'trajectory: {len(times)} points, {len(msg.joint_names)} joints, '
+                f'{self.core.trajectory.duration_s if self.core.trajectory else 0:.2f} s')
+        self._report(result)
+
+    def _on_command(self, msg):
+        now = time.monotonic()
+        with self._lock:
+            result = self.core.on_joint_command(list(msg.name), list(msg.position),
+                                                list(msg.velocity), now)
+            if result.accepted:
+                self._send(self.core.build_frame(), now)
+        self._report(result)
+
+    def _publish_diagnostics(self):
+        now = time.monotonic()
+        lk = self.link
+        stats = {'state': lk.state, 'port': lk.port, 'connects': lk.connects,
+                 'open_failures': lk.open_failures, 'frames_written': lk.frames_written,
+                 'bytes_written': lk.bytes_written, 'bytes_read': lk.bytes_read,
+                 'superseded_frames': lk.superseded, 'write_errors': lk.write_errors,
+                 'write_timeouts': lk.write_timeouts, 'bad_frames': lk.decoder.bad_frames,
+                 'unknown_cmds': lk.decoder.unknown_cmds,
+                 'garbage_bytes': lk.decoder.garbage_bytes, 'last_error': lk.last_error}
+        with self._lock:
+            statuses = self.core.diagnostics(now, stats)
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        for s in statuses:
+            arr.status.append(DiagnosticStatus(
+                level=bytes([s['level']]), name=s['name'], message=s['message'],
+                hardware_id=HARDWARE_ID,
+                values=[KeyValue(key=k, value=core.fmt_value(v)) for k, v in s['values'].items()]))
+        self.diag_pub.publish(arr)
+
+    def destroy_node(self):
+        self.link.stop()
+        return super().destroy_node()
+
+
+def _check(name, value):
+    """'' if the parameter value is valid, else the reason naming it."""
+    positive = ('rate_hz', 'speed_margin', 'min_speed_rad_s', 'command_speed_rad_s',
+                'diagnostics_period_s', 'baud', 'bits_per_byte')
+    if name == 'protocol' and value not in protocol.PROTOCOLS:
+        return f'protocol must be one of {protocol.PROTOCOLS}, got {value!r}'
+    if name == 'on_invalid' and value not in trajectory.POLICIES:
+        return f'on_invalid must be one of {trajectory.POLICIES}, got {value!r}'
+    if name in positive and not value > 0:
+        return f'{name} must be > 0, got {value!r}'
+    if name == 'rate_hz' and value > MAX_RATE_HZ:
+        return f'rate_hz must be <= {MAX_RATE_HZ}, got {value!r}'
+    if name == 'speed_margin' and value < 1.0:
+        return f'speed_margin must be >= 1 (the servo would lag), got {value!r}'
+    if name in ('moving_speed_rad_s', 'init_timeout_s') and not value >= 0:
+        return f'{name} must be >= 0, got {value!r}'
+    if name == 'kernel_tick_hz' and not 0 <= value <= protocol.RATE_MAX_HZ:
+        return f'kernel_tick_hz must be 0..{protocol.RATE_MAX_HZ}, got {value!r}'
+    return ''
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = BridgeNode()
     try:
-        rclpy.spin(node)
+        with rclpy.init(args=args):
+            node = BridgeNode()
+            try:
+                rclpy.spin(node)
+            finally:
+                node.destroy_node()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
 
 
 if __name__ == '__main__':

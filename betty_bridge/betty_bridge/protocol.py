@@ -1,0 +1,349 @@
+"""The PC <-> CM-2+ frames of `firmware/PROTOCOL.md`, byte by byte. Pure: no rclpy, no I/O.
+
+Every frame is `FF CMD payload... CK` with a fixed length per CMD and
+CK = low byte of ~(CMD + sum(payload)). 0xFF never appears in CMD or payload.
+
+PC -> firmware:  0x01 SYNC_WRITE paper form (14 bytes, positions and speed / 4),
+                 0x03 SYNC_WRITE full resolution (25 bytes, 10-bit values in 7-bit form),
+                 0x05 KERNEL tick-rate mode (6 bytes).
+Firmware -> PC:  0x81 TORQUE_REPORT (49 bytes), 0x82 STATUS (17 bytes).
+
+`StreamDecoder` is the byte-at-a-time state machine of the spec: it hunts for FF, drops
+frames with an unknown CMD / an FF inside the payload / a wrong CK, counts what it drops,
+and after a wrong CK resumes the hunt at the byte after the bad frame's header.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Iterable
+from typing import Optional
+from typing import Sequence
+
+HEADER = 0xFF
+MAX_PAYLOAD_BYTE = 0xFE
+
+CMD_SYNC_WRITE_8 = 0x01
+CMD_SYNC_WRITE_10 = 0x03
+CMD_KERNEL = 0x05
+CMD_TORQUE_REPORT = 0x81
+CMD_STATUS = 0x82
+
+N_SERVOS = 10
+POSITION_MAX = 1023          # Dynamixel Goal Position / Moving Speed register range
+SPEED_MAX = 1023
+RATE_MAX_HZ = (1 << 14) - 1  # KERNEL RATE, 14-bit
+LATENCY_MAX_US = (1 << 21) - 1
+LOAD_CW_BIT = 1 << 10        # Present Load bit 10: direction CW
+LOAD_MAGNITUDE_MASK = 0x3FF
+
+KERNEL_MODE_ADAPTIVE = 0
+KERNEL_MODE_FIXED = 1
+
+# total frame length (header and CK included) per CMD
+FRAME_LENGTH = {
+    CMD_SYNC_WRITE_8: 14,
+    CMD_SYNC_WRITE_10: 25,
+    CMD_KERNEL: 6,
+    CMD_TORQUE_REPORT: 49,
+    CMD_STATUS: 17,
+}
+TO_FIRMWARE = (CMD_SYNC_WRITE_8, CMD_SYNC_WRITE_10, CMD_KERNEL)
+TO_PC = (CMD_TORQUE_REPORT, CMD_STATUS)
+
+# `protocol` parameter values of the bridge and the twin
+PROTOCOLS = ('paper8', 'full10')
+
+
+class ProtocolError(ValueError):
+    """A frame or a value that does not fit the protocol; the message names it."""
+
+
+# -- frames as values --------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class SyncWrite:
+    """A decoded SYNC_WRITE (0x01 or 0x03): what the firmware will apply, in servo units."""
+    cmd: int
+    speed: int                   # Moving Speed 0..1023 (paper form: multiple of 4)
+    positions: tuple             # (10,) Goal Position 0..1023, servo ID order
+
+
+@dataclasses.dataclass(frozen=True)
+class KernelCommand:
+    mode: int                    # KERNEL_MODE_ADAPTIVE or KERNEL_MODE_FIXED
+    rate_hz: int                 # 0..16383 (the firmware clamps it to its tick bounds)
+    cmd: int = CMD_KERNEL
+
+
+@dataclasses.dataclass(frozen=True)
+class TorqueReport:
+    seq: int                     # 0..127, +1 per report (wraps)
+    positions: tuple             # (10,) Present Position 0..1023
+    loads: tuple                 # (10,) raw Present Load register (bit 10 = CW)
+    latency_us: int              # latency of this round [us]
+    tick_hz: int                 # current tick rate [Hz]
+    cmd: int = CMD_TORQUE_REPORT
+
+
+@dataclasses.dataclass(frozen=True)
+class Status:
+    bad_frames: int              # bad PC frames the firmware received
+    overflows: int               # bytes lost in any FIFO
+    stack_fault_mask: int        # bit t: task t's canary broken (0 idle, 1 PC, 2 servo, 3 torque)
+    timeout_mask: int            # bit i-1: servo i did not answer in the last round
+    dxl_error_bits: int          # Dynamixel error bits OR-ed over servos since the last STATUS
+    bad_status_packets: int      # bad bus status packets
+    applied: int                 # PC SYNC_WRITE frames applied (wraps at 2^14)
+    jitter16: int                # jitter of the last round [us / 16], saturating at 127
+    cmd: int = CMD_STATUS
+
+
+# -- helpers -----------------------------------------------------------------------------
+def checksum(cmd: int, payload: Iterable[int]) -> int:
+    """Low byte of ~(CMD + sum(payload)), the paper's rule."""
+    return (~(cmd + sum(payload))) & 0xFF
+
+
+def _frame(cmd: int, payload: Sequence[int]) -> bytes:
+    if any(b < 0 or b > MAX_PAYLOAD_BYTE for b in payload):  # an encoder bug, never input
+        raise AssertionError(f'payload byte out of 0..0xFE in {list(payload)}')
+    return bytes([HEADER, cmd, *payload, checksum(cmd, payload)])
+
+
+def _int_value(value, what: str) -> float:
+    """A finite real number, or ProtocolError naming `what` and the value."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ProtocolError(f'{what}: expected a number, got {value!r}') from None
+    if not math.isfinite(v):
+        raise ProtocolError(f'{what}: must be finite, got {value!r}')
+    return v
+
+
+def _clip(v: float, lo: int, hi: int) -> int:
+    return int(min(max(round(v), lo), hi))
+
+
+def _servo_values(values, what: str) -> list:
+    values = list(values)
+    if len(values) != N_SERVOS:
+        raise ProtocolError(f'{what}: expected {N_SERVOS} values (servo IDs 1..10), '
+                            f'got {len(values)}')
+    return [_int_value(v, f'{what}[{i}] (servo {i + 1})') for i, v in enumerate(values)]
+
+
+def split7(value: int, n_bytes: int) -> list:
+    """Non-negative int -> n_bytes 7-bit bytes, high part first."""
+    return [(value >> (7 * (n_bytes - 1 - k))) & 0x7F for k in range(n_bytes)]
+
+
+def join7(data: Sequence[int]) -> int:
+    """7-bit bytes, high part first -> int (bits above 7 of each byte are ignored)."""
+    value = 0
+    for b in data:
+        value = (value << 7) | (b & 0x7F)
+    return value
+
+
+# -- PC -> firmware encoders -------------------------------------------------------------
+def encode_sync_write(positions, speed) -> bytes:
+    """Paper form (0x01, 14 bytes): ten goal positions 0..1023 and a Moving Speed 0..1023.
+
+    Each byte is value / 4 rounded to nearest and clamped to 0..0xFE, so positions reach
+    0..1016 in steps of 4. A speed > 0 never encodes as 0 (Moving Speed 0 means "no limit",
+    the fastest), it rounds up to at least one step instead.
+    """
+    pos = [_clip(p / 4.0, 0, MAX_PAYLOAD_BYTE)
+           for p in _servo_values(positions, 'positions')]
+    s = _int_value(speed, 'speed')
+    ss = _clip(s / 4.0, 0, MAX_PAYLOAD_BYTE)
+    if ss == 0 and s > 0:
+        ss = 1
+    return _frame(CMD_SYNC_WRITE_8, [ss, *pos])
+
+
+def encode_sync_write_full(positions, speed) -> bytes:
+    """Full resolution (0x03, 25 bytes): speed and ten positions, each 0..1023 (clamped)."""
+    pos = [_clip(p, 0, POSITION_MAX) for p in _servo_values(positions, 'positions')]
+    s = _int_value(speed, 'speed')
+    s_int = _clip(s, 0, SPEED_MAX)
+    if s_int == 0 and s > 0:
+        s_int = 1
+    payload = split7(s_int, 2)
+    for p in pos:
+        payload += split7(p, 2)
+    return _frame(CMD_SYNC_WRITE_10, payload)
+
+
+def encode_sync(protocol: str, positions, speed) -> bytes:
+    """The SYNC_WRITE of the `protocol` parameter: 'paper8' (0x01) or 'full10' (0x03)."""
+    if protocol == 'paper8':
+        return encode_sync_write(positions, speed)
+    if protocol == 'full10':
+        return encode_sync_write_full(positions, speed)
+    raise ProtocolError(f"protocol must be one of {PROTOCOLS}, got {protocol!r}")
+
+
+def quantize(protocol: str, positions) -> list:
+    """Ten positions as the firmware will apply them after `protocol`'s encoding."""
+    return list(decode_frame(encode_sync(protocol, positions, 0)).positions)
+
+
+def encode_kernel(mode: int, rate_hz) -> bytes:
+    """KERNEL (0x05): mode 0 = adaptive (RATE = PID start value), 1 = fixed tick at RATE."""
+    if mode not in (KERNEL_MODE_ADAPTIVE, KERNEL_MODE_FIXED):
+        raise ProtocolError(f'kernel mode must be 0 (adaptive) or 1 (fixed), got {mode!r}')
+    rate = _clip(_int_value(rate_hz, 'rate_hz'), 0, RATE_MAX_HZ)
+    return _frame(CMD_KERNEL, [mode, *split7(rate, 2)])
+
+
+# -- firmware -> PC encoders (the firmware's side, for tests and tools) --------------------
+def encode_torque_report(seq, positions, loads, latency_us, tick_hz) -> bytes:
+    """TORQUE_REPORT (0x81, 49 bytes); values are masked/saturated as the firmware does."""
+    pos = _servo_values(positions, 'positions')
+    load = _servo_values(loads, 'loads')
+    payload = [int(seq) & 0x7F]
+    for p, v in zip(pos, load):
+        payload += split7(_clip(p, 0, POSITION_MAX), 2)
+        payload += split7(_clip(v, 0, LOAD_CW_BIT | LOAD_MAGNITUDE_MASK), 2)
+    payload += split7(_clip(_int_value(latency_us, 'latency_us'), 0, LATENCY_MAX_US), 3)
+    payload += split7(_clip(_int_value(tick_hz, 'tick_hz'), 0, RATE_MAX_HZ), 2)
+    return _frame(CMD_TORQUE_REPORT, payload)
+
+
+def encode_status(bad_frames=0, overflows=0, stack_fault_mask=0, timeout_mask=0,
+                  dxl_error_bits=0, bad_status_packets=0, applied=0, jitter16=0) -> bytes:
+    """STATUS (0x82, 17 bytes)."""
+    sat14 = (1 << 14) - 1
+    payload = (split7(min(int(bad_frames), sat14), 2)
+               + split7(min(int(overflows), sat14), 2)
+               + [int(stack_fault_mask) & 0x7F]
+               + split7(int(timeout_mask) & 0x3FF, 2)
+               + [int(dxl_error_bits) & 0x7F]
+               + split7(min(int(bad_status_packets), sat14), 2)
+               + split7(int(applied) & sat14, 2)
+               + [0, min(int(jitter16), 0x7F)])
+    return _frame(CMD_STATUS, payload)
+
+
+# -- decoding ----------------------------------------------------------------------------
+def _parse(cmd: int, payload: bytes):
+    """A checked payload of a known CMD -> its frame value."""
+    if cmd == CMD_SYNC_WRITE_8:
+        return SyncWrite(cmd, payload[0] * 4, tuple(b * 4 for b in payload[1:]))
+    if cmd == CMD_SYNC_WRITE_10:
+        values = [join7(payload[k:k + 2]) for k in range(0, 22, 2)]
+        return SyncWrite(cmd, values[0], tuple(values[1:]))
+    if cmd == CMD_KERNEL:
+        return KernelCommand(payload[0], join7(payload[1:3]))
+    if cmd == CMD_TORQUE_REPORT:
+        pos = tuple(join7(payload[1 + 4 * i:3 + 4 * i]) for i in range(N_SERVOS))
+        load = tuple(join7(payload[3 + 4 * i:5 + 4 * i]) for i in range(N_SERVOS))
+        return TorqueReport(payload[0], pos, load, join7(payload[41:44]),
+                            join7(payload[44:46]))
+    if cmd == CMD_STATUS:
+        return Status(join7(payload[0:2]), join7(payload[2:4]), payload[4],
+                      join7(payload[5:7]), payload[7], join7(payload[8:10]),
+                      join7(payload[10:12]), payload[13])
+    raise ProtocolError(f'unknown CMD 0x{cmd:02X}')
+
+
+def decode_frame(data: bytes, accept: Optional[Iterable[int]] = None):
+    """Exactly one whole frame -> its value; ProtocolError naming what is wrong."""
+    data = bytes(data)
+    accept = tuple(FRAME_LENGTH) if accept is None else tuple(accept)
+    if len(data) < 2 or data[0] != HEADER:
+        raise ProtocolError(f'frame must start with FF CMD, got {data[:2].hex(" ")!r}')
+    cmd = data[1]
+    if cmd not in accept:
+        raise ProtocolError(f'unknown CMD 0x{cmd:02X} (expected one of '
+                            f'{", ".join(f"0x{c:02X}" for c in accept)})')
+    if len(data) != FRAME_LENGTH[cmd]:
+        raise ProtocolError(f'CMD 0x{cmd:02X} frame is {FRAME_LENGTH[cmd]} bytes, '
+                            f'got {len(data)}')
+    payload = data[2:-1]
+    if HEADER in payload:
+        raise ProtocolError(f'0xFF inside the payload of CMD 0x{cmd:02X} at byte '
+                            f'{2 + payload.index(HEADER)}')
+    expected = checksum(cmd, payload)
+    if data[-1] != expected:
+        raise ProtocolError(f'CMD 0x{cmd:02X}: checksum 0x{data[-1]:02X}, '
+                            f'expected 0x{expected:02X}')
+    return _parse(cmd, payload)
+
+
+class StreamDecoder:
+    """Byte-at-a-time decoder of one direction of the link (PROTOCOL.md "Decoders").
+
+    `feed(data)` returns the frames completed by `data`, in order. It never raises on
+    input. Counters:
+      bad_frames      frames dropped: wrong CK, or an FF inside the payload
+      unknown_cmds    headers followed by a CMD this direction does not know (garbage)
+      garbage_bytes   bytes skipped while hunting for a header
+      frames          good frames decoded
+    `accept` is the CMD set: TO_PC (default, the bridge) or TO_FIRMWARE (tests, tools).
+    """
+
+    def __init__(self, accept: Iterable[int] = TO_PC):
+        self.accept = frozenset(accept)
+        unknown = self.accept - set(FRAME_LENGTH)
+        if unknown:
+            raise ProtocolError(f'no frame length known for CMD {sorted(unknown)}')
+        self.frames = 0
+        self.bad_frames = 0
+        self.unknown_cmds = 0
+        self.garbage_bytes = 0
+        self._buf = bytearray()      # current frame so far: FF, CMD, payload...
+
+    def reset(self) -> None:
+        """Forget a partial frame (after the link was reopened); counters are kept."""
+        self._buf.clear()
+
+    def feed(self, data) -> list:
+        out = []
+        pending = list(bytes(data))
+        pending.reverse()            # a stack: bytes to (re)scan, next byte at the end
+        while pending:
+            b = pending.pop()
+            buf = self._buf
+            if not buf:
+                if b == HEADER:
+                    buf.append(b)
+                else:
+                    self.garbage_bytes += 1
+                continue
+            if len(buf) == 1:
+                if b == HEADER:                 # FF FF: the second FF is the header
+                    self.garbage_bytes += 1
+                    continue
+                if b not in self.accept:        # unknown CMD: hunt again from this byte
+                    self.unknown_cmds += 1
+                    self.garbage_bytes += 2
+                    buf.clear()
+                    continue
+                buf.append(b)
+                continue
+            length = FRAME_LENGTH[buf[1]]
+            if len(buf) < length - 1:           # payload byte
+                if b == HEADER:                 # FF in the payload: new frame at this FF
+                    self.bad_frames += 1
+                    buf.clear()
+                    buf.append(b)
+                    continue
+                buf.append(b)
+                continue
+            # b is the CK byte
+            cmd = buf[1]
+            payload = bytes(buf[2:])
+            if b == checksum(cmd, payload):
+                self.frames += 1
+                out.append(_parse(cmd, payload))
+                buf.clear()
+                continue
+            # wrong CK: drop the frame, resume the hunt at the byte after its header
+            self.bad_frames += 1
+            rescan = list(buf[1:]) + [b]
+            buf.clear()
+            pending.extend(reversed(rescan))
+        return out

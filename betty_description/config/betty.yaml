@@ -51,10 +51,12 @@ dynamixel:
 
 # Joints in servo-ID order (IDs 1-10: head, then right arm, then left arm). This order is
 # the order of the ten positions in every SYNC_WRITE frame.
-#   direction: +1 if increasing servo position increases the joint angle, -1 if mirrored.
+#   direction: +1 if increasing servo position increases the joint angle, -1 if mirrored;
 #   zero_offset_rad: joint angle [rad] at servo position 512 (estimate: assembly-dependent,
 #     calibrate on the robot).
-#   limits: joint angle range [rad]; always inside the servo's own +-150 deg about the offset.
+#   direction: estimate (assembly-dependent, mirrored on the left arm).
+#   limits: joint angle range [rad], estimates (the paper gives none); always inside the
+#     servo's own +-150 deg about the offset. The elbows flex one way only (q3 <= 0.1).
 joints:
   - {name: head_pan,           id: 1,  model: AX-12, direction: 1,  zero_offset_rad: 0.0,  min_rad: -1.4, max_rad: 1.4}
   - {name: head_tilt,          id: 2,  model: AX-12, direction: 1,  zero_offset_rad: 0.0,  min_rad: -0.6, max_rad: 0.6}
@@ -69,7 +71,7 @@ joints:
 
 # Named poses [rad], by joint name; joints left out are 0.
 poses:
-  home:        # arms at the sides, forearms forward: the hands stay above the board
+  home:        # arms at the sides, forearms forward: the right pen tip 12 cm above the sheet
     r_shoulder_frontal: -1.5707963267948966
     r_elbow: -1.5707963267948966
     l_shoulder_frontal: -1.5707963267948966
@@ -85,22 +87,29 @@ body:
   pen_length_m: 0.06                    # pen tip protrudes this far past the forearm geometry
   pen_radius_m: 0.005
 
-# The drawing board: a horizontal board in front of the right arm (the drawing plane is the
-# XZ-plane of the right-arm frame, paper §4.5). Its top surface is the sheet.
+# The drawing board: a horizontal board in front of and to the right of the right arm (the
+# drawing plane is the XZ-plane of the right-arm frame, paper §4.5). Its top surface is the
+# sheet. Pose and size are estimates (the paper gives none), chosen so that with the elbow's
+# flexion-only range the forearm meets the sheet at >= 30 deg and the whole arm keeps
+# >= 10 mm from the board and the torso over the drawing area (tested in
+# betty_kinematics/test/test_workspace.py).
 board:
-  center_m: [0.20, -0.23, 0.15]         # centre of the board box, frame torso
-  size_m: [0.24, 0.02, 0.24]            # x (depth), y (thickness), z (width); top at y = -0.22
-  pen_lift_m: 0.015                     # pen-up poses stand this far above the sheet
+  center_m: [0.12, -0.30, 0.24]         # estimate: centre of the board box, frame torso
+  size_m: [0.20, 0.02, 0.20]            # estimate: x depth, y thickness, z width; top y = -0.29
+  pen_lift_m: 0.015                     # estimate: pen-up poses stand this far above the sheet
 
-# Drawing area on the sheet, in the right-arm frame (origin at the right shoulder), paper
-# eq. 14-15: x' = x * W'/W + x'_start (image column -> forward), z' = z * H'/H - z'_end
-# (image row -> to the robot's right). A person at the robot's right side sees the portrait
-# upright. Every point is reachable within the joint limits (tested).
+# Drawing area on the sheet, in the right-arm frame (origin at the right shoulder, axes of
+# frame torso), paper eq. 14-15: x' = x * W'/W + x'_start (image column x -> forward),
+# z' = z * H'/H - z'_end (image row z -> to the robot's right); W, H = image size [px].
+# The paper gives these only as symbols: all four numbers are estimates. With z'_end < 0 the
+# whole area lies outboard of the shoulder (z' in [0.03, 0.15]), clear of the torso. A person
+# at the robot's right side sees the portrait upright. Every point is reachable within the
+# joint limits, pen down and pen up (tested).
 drawing_area:
-  width_m: 0.12        # W'
-  height_m: 0.12       # H'
-  x_start_m: 0.10      # x'_start: near edge of the drawing area, forward of the right shoulder
-  z_end_m: 0.06        # z'_end: first image row lies 0.06 m toward the body from the shoulder
+  width_m: 0.12        # estimate: W'
+  height_m: 0.12       # estimate: H'
+  x_start_m: 0.03      # estimate: x'_start, near edge of the area, forward of the right shoulder
+  z_end_m: -0.03       # estimate: z'_end, the first image row lies 0.03 m outboard of the shoulder
 
 # Head camera (the Logitech QuickCam Orbit on the pan/tilt head).
 camera:

@@ -1,0 +1,443 @@
+"""Edge image -> ordered pen strokes on the sheet, in sheet millimetres.
+
+Sheet frame (2-D, mm): the drawing area of betty.yaml seen from above, origin at its corner
+(x'_start, -z'_end) of the right-arm frame; u = x' - x'_start runs forward (image columns),
+v = z' + z'_end runs to the robot's right (image rows), so u in [0, W'], v in [0, H'] and a
+plot with u to the right and v down shows the portrait upright (paper eq. 14-15, Fig. 10).
+`drawing_path` turns sheet mm into torso metres.
+
+Pixel mapping (eq. 14-15): x' = x W'/W + x'_start, z' = z H'/H - z'_end for pixel column x
+and row z of a W x H image. With `keep_aspect` (the default) one scale s = min(W'/W, H'/H)
+serves both axes and the image is centred in the area; with keep_aspect=False the mapping is
+the paper's, exactly.
+
+Two modes:
+- `dots` (the paper): the pixel reduction of Fig. 11 keeps edge pixels row by row, and each
+  kept pixel becomes one dot (pen-up above it, pen-down, pen-up), in raster order.
+  Reading of Fig. 11 and its text ("measure the distance between pixels ... omit not more
+  than two pixels in consecutive pixels"): rows are walked top to bottom, each row left to
+  right; the first edge pixel of a row is kept, and a later one only if it lies at least PD
+  columns from the last pixel kept in that row. With PD = 3 a run of consecutive pixels
+  keeps one and omits the next two (the figure's fourth row); PD = 1 keeps every pixel.
+  The distance is measured within a row only, as the text describes; vertical lines are
+  therefore not thinned.
+- `strokes` (default): thin to 1 px (skimage skeletonize), trace 8-connected pixels into
+  polylines, map to mm, merge strokes whose ends lie within `merge_tol_mm`, simplify
+  (Douglas-Peucker, `simplify_tol_mm`), drop strokes shorter than `min_stroke_mm`, order
+  them to cut pen-up travel (greedy nearest neighbour with reversal from `start_mm`, then
+  2-opt over the stroke order with reversal).
+An empty edge image gives an empty Plan whose `message` says so. Nothing here imports rclpy.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+from scipy.spatial import cKDTree
+from skimage.morphology import skeletonize
+
+MODES = ('strokes', 'dots')
+
+
+@dataclasses.dataclass(frozen=True)
+class PlannerConfig:
+    mode: str = 'strokes'
+    pixel_distance: int = 10          # PD of the dots mode [px] (the paper drew with PD = 10)
+    simplify_tol_mm: float = 0.2      # Douglas-Peucker tolerance [mm]
+    min_stroke_mm: float = 1.5        # shorter strokes are dropped [mm]
+    merge_tol_mm: float = 0.75        # strokes whose ends are this close are joined [mm]
+    keep_aspect: bool = True          # one scale for both image axes, centred
+    two_opt_passes: int = 30          # upper bound on 2-opt passes (each is O(n^2))
+    start_mm: tuple = (0.0, 0.0)      # pen position before the first stroke, sheet mm
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise ValueError(f'mode must be one of {MODES}, got {self.mode!r}')
+        pd = self.pixel_distance
+        if isinstance(pd, bool) or not isinstance(pd, (int, np.integer)) or pd < 1:
+            raise ValueError(f'pixel_distance must be an integer >= 1, got {pd!r}')
+        for name in ('simplify_tol_mm', 'min_stroke_mm', 'merge_tol_mm'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value >= 0 and np.isfinite(value)):
+                raise ValueError(f'{name} must be a finite number >= 0, got {value!r}')
+        if self.two_opt_passes < 0:
+            raise ValueError(f'two_opt_passes must be >= 0, got {self.two_opt_passes!r}')
+        if len(self.start_mm) != 2:
+            raise ValueError(f'start_mm must be (u, v), got {self.start_mm!r}')
+
+
+@dataclasses.dataclass(frozen=True)
+class SheetMapping:
+    """Image pixel (row, col) -> sheet (u, v) mm: u = col * su + u0, v = row * sv + v0."""
+    mm_per_px_col: float
+    mm_per_px_row: float
+    offset_u_mm: float
+    offset_v_mm: float
+    width_mm: float      # W' of the drawing area
+    height_mm: float     # H'
+
+    @classmethod
+    def fit(cls, area, image_shape, keep_aspect: bool = True) -> 'SheetMapping':
+        """Mapping of an image of `image_shape` (H, W, ...) into a DrawingArea (metres)."""
+        height_px, width_px = int(image_shape[0]), int(image_shape[1])
+        if height_px < 1 or width_px < 1:
+            raise ValueError(f'image shape {tuple(image_shape)} has no pixels')
+        width_mm, height_mm = 1000.0 * area.width_m, 1000.0 * area.height_m
+        su, sv = width_mm / width_px, height_mm / height_px        # eq. 14-15
+        if not keep_aspect:
+            return cls(su, sv, 0.0, 0.0, width_mm, height_mm)
+        s = min(su, sv)
+        return cls(s, s, 0.5 * (width_mm - s * width_px), 0.5 * (height_mm - s * height_px),
+                   width_mm, height_mm)
+
+    @property
+    def sheet_size_mm(self) -> tuple:
+        return (self.width_mm, self.height_mm)
+
+    def pixels_to_sheet(self, rows, cols) -> np.ndarray:
+        """(N,) rows, (N,) cols [px] -> (N, 2) (u, v) [mm]."""
+        rows = np.asarray(rows, dtype=float)
+        cols = np.asarray(cols, dtype=float)
+        return np.stack([cols * self.mm_per_px_col + self.offset_u_mm,
+                         rows * self.mm_per_px_row + self.offset_v_mm], axis=-1)
+
+
+@dataclasses.dataclass
+class Plan:
+    """Ordered pen strokes. strokes[i]: (N_i, 2) (u, v) sheet mm; N_i == 1 is a dot."""
+    strokes: list
+    sheet_size_mm: tuple
+    mode: str
+    message: str = ''
+    stats: dict = dataclasses.field(default_factory=dict)
+    mapping: SheetMapping | None = None   # pixel -> sheet mapping used
+    unordered: list | None = None         # strokes mode: the same strokes before ordering
+
+    @property
+    def is_empty(self) -> bool:
+        return len(self.strokes) == 0
+
+
+def _as_binary(edge_image) -> np.ndarray:
+    image = np.asarray(edge_image)
+    if image.ndim != 2:
+        raise ValueError(f'edge image must be 2-D (H, W), got shape {image.shape}')
+    return image > 0
+
+
+# -- dots: the paper's pixel reduction (Fig. 11) ------------------------------------------
+def reduce_pixels(edge_image, pixel_distance: int) -> tuple:
+    """Fig. 11: kept edge pixels -> ((K,) rows, (K,) cols) in raster order."""
+    if pixel_distance < 1:
+        raise ValueError(f'pixel distance must be >= 1, got {pixel_distance!r}')
+    rows, cols = np.nonzero(_as_binary(edge_image))       # raster order already
+    keep = np.zeros(rows.size, bool)
+    last_row, last_col = -1, 0
+    for k in range(rows.size):
+        r, c = rows[k], cols[k]
+        if r != last_row or c - last_col >= pixel_distance:
+            keep[k] = True
+            last_row, last_col = r, c
+    return rows[keep], cols[keep]
+
+
+def plan_dots(edge_image, mapping: SheetMapping, pixel_distance: int) -> Plan:
+    rows, cols = reduce_pixels(edge_image, pixel_distance)
+    points = mapping.pixels_to_sheet(rows, cols)
+    strokes = [p[None, :] for p in points]
+    message = '' if strokes else 'empty edge image: nothing to draw'
+    return Plan(strokes, mapping.sheet_size_mm, 'dots', message, {'dots': len(strokes)}, mapping)
+
+
+# -- strokes: trace, merge, simplify, order ------------------------------------------------
+def trace(skeleton) -> list:
+    """1-px-wide binary image -> list of (N, 2) int arrays of (row, col), 8-connected.
+
+    Each pixel belongs to one polyline; a polyline that ends next to a pixel of an earlier
+    one (a junction) takes that pixel as its last point, so branches stay connected.
+    """
+    mask = _as_binary(skeleton)
+    height, width = mask.shape
+    wp = width + 2
+    padded = np.zeros((height + 2, wp), bool)
+    padded[1:-1, 1:-1] = mask
+    flat = padded.ravel()
+    on = bytearray(flat.astype(np.uint8).tobytes())
+    visited = bytearray(len(on))
+    # 4-neighbours first: walking prefers straight steps over diagonal shortcuts
+    offsets = (-wp, wp, -1, 1, -wp - 1, -wp + 1, wp - 1, wp + 1)
+    pixels = np.flatnonzero(flat)
+    if pixels.size == 0:
+        return []
+    degree = np.zeros(flat.size, np.int8)
+    for off in offsets:
+        degree[pixels] += flat[pixels + off]
+    endpoints = pixels[degree[pixels] <= 1]
+
+    def walk(p, line):
+        while True:
+            nxt = -1
+            for off in offsets:
+                q = p + off
+                if on[q] and not visited[q]:
+                    nxt = q
+                    break
+            if nxt < 0:
+                recent = line[-3:]
+                for off in offsets:
+                    q = p + off
+                    if on[q] and visited[q] and q not in recent:
+                        line.append(q)
+                        break
+                return line
+            visited[nxt] = 1
+            line.append(nxt)
+            p = nxt
+
+    lines = []
+    for p in endpoints.tolist():
+        if not visited[p]:
+            visited[p] = 1
+            lines.append(walk(p, [p]))
+    for p in pixels.tolist():
+        if not visited[p]:
+            visited[p] = 1
+            forward = walk(p, [p])
+            backward = walk(p, [p])
+            lines.append(backward[:0:-1] + forward)
+    out = []
+    for line in lines:
+        idx = np.asarray(line)
+        out.append(np.stack([idx // wp - 1, idx % wp - 1], axis=1))
+    return out
+
+
+def polyline_length(points) -> float:
+    points = np.asarray(points, dtype=float)
+    if len(points) < 2:
+        return 0.0
+    return float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+
+
+def _drop_collinear(points: np.ndarray) -> np.ndarray:
+    """Remove interior points lying exactly on the line of their neighbours (no error)."""
+    if len(points) < 3:
+        return points
+    d1 = points[1:-1] - points[:-2]
+    d2 = points[2:] - points[1:-1]
+    cross = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    dot = np.einsum('ij,ij->i', d1, d2)
+    keep = np.ones(len(points), bool)
+    keep[1:-1] = (np.abs(cross) > 1e-9 * (1.0 + np.abs(dot))) | (dot <= 0)
+    return points[keep]
+
+
+def simplify(points, tolerance_mm: float) -> np.ndarray:
+    """Douglas-Peucker: (N, 2) polyline -> (M, 2), M <= N, ends kept, every dropped point
+    within tolerance_mm of the simplified polyline."""
+    points = _drop_collinear(np.asarray(points, dtype=float))
+    n = len(points)
+    if tolerance_mm <= 0 or n < 3:
+        return points
+    keep = np.zeros(n, bool)
+    keep[0] = keep[-1] = True
+    stack = [(0, n - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        p, q = points[i], points[j]
+        inner = points[i + 1:j]
+        seg = q - p
+        seg_len = float(np.hypot(seg[0], seg[1]))
+        rel = inner - p
+        if seg_len > 1e-12:
+            dist = np.abs(rel[:, 0] * seg[1] - rel[:, 1] * seg[0]) / seg_len
+        else:
+            dist = np.hypot(rel[:, 0], rel[:, 1])
+        k = int(np.argmax(dist))
+        if dist[k] > tolerance_mm:
+            m = i + 1 + k
+            keep[m] = True
+            stack.append((i, m))
+            stack.append((m, j))
+    return points[keep]
+
+
+def merge_strokes(strokes, tolerance_mm: float) -> list:
+    """Join polylines whose ends lie within tolerance_mm (closest pairs first, no loops)."""
+    n = len(strokes)
+    if n < 2 or tolerance_mm <= 0:
+        return list(strokes)
+    ends = np.empty((2 * n, 2))
+    for i, s in enumerate(strokes):
+        ends[2 * i], ends[2 * i + 1] = s[0], s[-1]
+    pairs = cKDTree(ends).query_pairs(tolerance_mm, output_type='ndarray')
+    if len(pairs) == 0:
+        return list(strokes)
+    dist = np.linalg.norm(ends[pairs[:, 0]] - ends[pairs[:, 1]], axis=1)
+    partner = np.full(2 * n, -1)
+    parent = list(range(n))
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for a, b in pairs[np.argsort(dist, kind='stable')]:
+        if partner[a] >= 0 or partner[b] >= 0:
+            continue
+        ra, rb = find(a // 2), find(b // 2)
+        if ra == rb:
+            continue
+        partner[a], partner[b] = b, a
+        parent[ra] = rb
+    used = np.zeros(n, bool)
+    merged = []
+    for i in range(n):
+        if used[i]:
+            continue
+        if partner[2 * i] >= 0 and partner[2 * i + 1] >= 0:
+            continue            # a middle piece: reached from a chain's free end
+        free_end = 2 * i if partner[2 * i] < 0 else 2 * i + 1
+        chain = []
+        end = free_end
+        while True:
+            k = end // 2
+            used[k] = True
+            piece = strokes[k] if end % 2 == 0 else strokes[k][::-1]
+            chain.append(piece if not chain else piece[1:])
+            exit_end = end ^ 1
+            nxt = partner[exit_end]
+            if nxt < 0:
+                break
+            end = nxt
+        merged.append(np.concatenate(chain, axis=0))
+    return merged
+
+
+def _endpoints(strokes):
+    starts = np.array([s[0, 0] + 1j * s[0, 1] for s in strokes])
+    ends = np.array([s[-1, 0] + 1j * s[-1, 1] for s in strokes])
+    return starts, ends
+
+
+def order_greedy(strokes, start_mm=(0.0, 0.0)) -> list:
+    """Nearest neighbour from start_mm, each stroke entered at its nearer end."""
+    n = len(strokes)
+    if n == 0:
+        return []
+    starts, ends = _endpoints(strokes)
+    remaining = np.ones(n, bool)
+    pos = complex(start_mm[0], start_mm[1])
+    out = []
+    for _ in range(n):
+        ds = np.where(remaining, np.abs(starts - pos), np.inf)
+        de = np.where(remaining, np.abs(ends - pos), np.inf)
+        i, j = int(np.argmin(ds)), int(np.argmin(de))
+        if de[j] < ds[i]:
+            out.append(strokes[j][::-1])
+            remaining[j] = False
+            pos = starts[j]
+        else:
+            out.append(strokes[i])
+            remaining[i] = False
+            pos = ends[i]
+    return out
+
+
+def two_opt(strokes, start_mm=(0.0, 0.0), max_passes: int = 30) -> list:
+    """2-opt over the stroke order with reversal: reversing a run of strokes (each one flipped)
+    when that shortens the pen-up travel from start_mm through all strokes."""
+    n = len(strokes)
+    if n < 2 or max_passes <= 0:
+        return list(strokes)
+    a, b = _endpoints(strokes)            # entry and exit of each stroke in its order
+    order = np.arange(n)
+    flipped = np.zeros(n, bool)
+    start = complex(start_mm[0], start_mm[1])
+    for _ in range(max_passes):
+        improved = False
+        for i in range(n):
+            prev_exit = start if i == 0 else b[i - 1]
+            js = np.arange(i, n)
+            nxt_entry = a[js[:-1] + 1]
+            # cost after j: |b_j - a_{j+1}| (0 when j is the last)
+            after_old = np.zeros(js.size)
+            after_new = np.zeros(js.size)
+            if js.size > 1:
+                after_old[:-1] = np.abs(b[js[:-1]] - nxt_entry)
+                after_new[:-1] = np.abs(a[i] - nxt_entry)
+            delta = (np.abs(prev_exit - b[js]) + after_new
+                     - np.abs(prev_exit - a[i]) - after_old)
+            k = int(np.argmin(delta))
+            if delta[k] < -1e-9:
+                j = i + k
+                seg = slice(i, j + 1)
+                a[seg], b[seg] = b[seg][::-1].copy(), a[seg][::-1].copy()
+                order[seg] = order[seg][::-1].copy()
+                flipped[seg] = ~flipped[seg][::-1]
+                improved = True
+        if not improved:
+            break
+    return [strokes[k][::-1] if f else strokes[k] for k, f in zip(order, flipped)]
+
+
+def pen_up_mm(strokes, start_mm=None) -> float:
+    """Pen-up travel between consecutive strokes [mm] (plus from start_mm, if given)."""
+    if len(strokes) == 0:
+        return 0.0
+    starts, ends = _endpoints(strokes)
+    total = float(np.sum(np.abs(starts[1:] - ends[:-1])))
+    if start_mm is not None:
+        total += abs(starts[0] - complex(start_mm[0], start_mm[1]))
+    return total
+
+
+def edge_points_mm(edge_image, mapping: SheetMapping) -> np.ndarray:
+    """Every edge pixel -> (N, 2) sheet mm (the target for fidelity metrics)."""
+    rows, cols = np.nonzero(_as_binary(edge_image))
+    return mapping.pixels_to_sheet(rows, cols)
+
+
+def plan_strokes(edge_image, mapping: SheetMapping, config: PlannerConfig) -> Plan:
+    t0 = time.perf_counter()
+    skeleton = skeletonize(_as_binary(edge_image))
+    t1 = time.perf_counter()
+    traced = trace(skeleton)
+    strokes = [mapping.pixels_to_sheet(p[:, 0], p[:, 1]) for p in traced]
+    t2 = time.perf_counter()
+    strokes = merge_strokes(strokes, config.merge_tol_mm)
+    strokes = [simplify(s, config.simplify_tol_mm) for s in strokes]
+    strokes = [s for s in strokes if polyline_length(s) >= max(config.min_stroke_mm, 1e-9)]
+    t3 = time.perf_counter()
+    unordered = strokes
+    strokes = order_greedy(strokes, config.start_mm)
+    greedy_up = pen_up_mm(strokes)
+    strokes = two_opt(strokes, config.start_mm, config.two_opt_passes)
+    t4 = time.perf_counter()
+    stats = {'traced': len(traced), 'strokes': len(strokes),
+             'pen_up_greedy_mm': greedy_up, 'pen_up_mm': pen_up_mm(strokes),
+             'time_skeleton_s': t1 - t0, 'time_trace_s': t2 - t1,
+             'time_merge_simplify_s': t3 - t2, 'time_order_s': t4 - t3}
+    if not traced:
+        message = 'empty edge image: nothing to draw'
+    elif not strokes:
+        message = (f'all {len(traced)} traced strokes are shorter than min_stroke_mm '
+                   f'{config.min_stroke_mm}: nothing to draw')
+    else:
+        message = ''
+    return Plan(strokes, mapping.sheet_size_mm, 'strokes', message, stats, mapping, unordered)
+
+
+def plan(edge_image, area, config: PlannerConfig = PlannerConfig()) -> Plan:
+    """Edge image (H, W) (nonzero = edge) + DrawingArea (betty.yaml) -> Plan in sheet mm."""
+    binary = _as_binary(edge_image)
+    mapping = SheetMapping.fit(area, binary.shape, config.keep_aspect)
+    if config.mode == 'dots':
+        result = plan_dots(binary, mapping, config.pixel_distance)
+    else:
+        result = plan_strokes(binary, mapping, config)
+    return result

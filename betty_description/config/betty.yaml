@@ -141,5 +141,6 @@ twin:
     forearm: 0.04
     pen: 0.01
   pen_friction: 0.2              # pen tip on paper (Coulomb)
+  pen_tip_radius_m: 0.0005       # the nib's contact sphere; its surface is the DH end point
   ink_tolerance_m: 0.001         # the pen inks when its tip is at most this far above the sheet
   sheet_px_per_mm: 4             # raster of the sheet image

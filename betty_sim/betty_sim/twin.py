@@ -1,0 +1,293 @@
+"""The digital twin: bridge + firmware + servos + pen and sheet, stepping MuJoCo. Pure: no rclpy.
+
+    twin = Twin()                                   # scene generated from betty.yaml
+    twin.on_trajectory(names, times_s, positions)   # as bridge_node takes a JointTrajectory
+    twin.advance(2.0)                               # simulated seconds
+    q, qd, tau = twin.joint_state()                 # (10,) each, betty.yaml order
+    img = twin.sheet.raster()                       # the ink on the drawing area
+
+Each simulated bridge tick (`BridgeSettings.rate_hz`, 50 Hz) samples the running trajectory
+into goals and one Moving Speed exactly as the bridge does, and quantises them through the
+`protocol` (commands.quantise). Between ticks each servo moves its internal set point toward
+the goal at no more than the Moving Speed (the Dynamixel's speed-limited profile); the MuJoCo
+position actuator then drives the joint with force limited to the stall torque, and the joint
+damping = stall / no-load speed gives the motor's torque-speed line (betty_sim/README.md).
+
+Pen and contacts are sampled every `sample_period_s` (default: every physics step): the pen
+inks when its tip is within `ink_tolerance_m` of the sheet or touches the board. Every other
+contact between a robot body and anything (board, table, floor, torso, the other arm) is a
+collision, kept as active pairs and as events naming the two bodies.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Optional
+
+import mujoco
+import numpy as np
+
+from betty_description import default
+from betty_description import mjcf
+from betty_sim import commands
+from betty_sim.sheet import Sheet
+
+SETTLE_S = 0.3            # a trajectory is done this long after its last point
+MAX_EVENTS = 100
+
+
+@dataclasses.dataclass
+class CollisionEvent:
+    t_s: float
+    body_a: str
+    body_b: str
+    geom_a: str
+    geom_b: str
+
+    @property
+    def pair(self) -> str:
+        return f'{self.body_a} against {self.body_b}'
+
+
+class Twin:
+    """One simulated Betty at the board."""
+
+    def __init__(self, robot=None, settings: Optional[commands.BridgeSettings] = None,
+                 ink: bool = True, contacts: bool = True, sample_period_s: float = 0.0,
+                 kernel=None):
+        self.robot = robot or default()
+        self.settings = settings or commands.BridgeSettings()
+        self.settings.check()
+        twin_cfg = mjcf._twin(self.robot)
+        self.model = mjcf.load_model(self.robot)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        names = self.robot.joint_names
+        self.n = len(names)
+        self.qpos_adr = np.array([m.joint(n).qposadr[0] for n in names])
+        self.dof_adr = np.array([m.joint(n).dofadr[0] for n in names])
+        self.act_ids = np.array([m.actuator(n).id for n in names])
+        self.limits = self.robot.limits_rad()
+        self.speed_cap_rad_s = float(np.min(self.robot.max_speeds_rad_s()))
+        self.dt = float(m.opt.timestep)
+
+        self.ink_enabled = ink
+        self.contacts_enabled = contacts
+        self.ink_tolerance_m = twin_cfg['ink_tolerance_m']
+        self.board_top_m = self.robot.board.top_y_m
+        self.sample_every = max(1, int(round(sample_period_s / self.dt))) if sample_period_s else 1
+        self.sheet = Sheet.from_robot(self.robot, px_per_mm=twin_cfg['sheet_px_per_mm'])
+        self.pen_site = m.site('r_hand').id
+        self.pen_geom = m.geom('pen').id
+        self.board_geom = m.geom('board').id
+        robot_bodies = {m.body(b).id for b in ('torso',)}
+        self._robot_body = np.zeros(m.nbody, bool)
+        for b in range(m.nbody):
+            root = b
+            while m.body_parentid[root] != 0:
+                root = m.body_parentid[root]
+            self._robot_body[b] = root in robot_bodies and b != 0
+        self._geom_body = m.geom_bodyid.copy()
+        # The torso itself is fixed: torso against table/floor is not a robot motion.
+        self._moving_body = self._robot_body.copy()
+        self._moving_body[m.body('torso').id] = False
+
+        self.kernel = kernel
+        self.reset()
+
+    # -- state ----------------------------------------------------------------------------
+    def reset(self, keyframe: str = 'home') -> None:
+        """Back to a keyframe (default `home`): joints, goals, set points; ink and
+        collision history cleared; sim time 0."""
+        m, d = self.model, self.data
+        mujoco.mj_resetDataKeyframe(m, d, m.key(keyframe).id)
+        mujoco.mj_forward(m, d)
+        q = d.qpos[self.qpos_adr].copy()
+        self.goal_q = q.copy()               # the bridge's goals (before encoding)
+        self.servo_goal = q.copy()           # what the servos received
+        self.servo_speed = math.inf          # Moving Speed [rad/s] (inf = 0 = no limit)
+        self.setpoint = q.copy()             # each servo's internal, speed-limited set point
+        self.bridge_speed = self.settings.min_speed_rad_s
+        self.goal_units = np.zeros(self.n, int)
+        self.speed_units = 0
+        self.trajectory: Optional[commands.Trajectory] = None
+        self.traj_start_s = 0.0
+        self.traj_state = 'idle'
+        self.traj_count = 0
+        self._steps = 0
+        self._next_tick_s = 0.0
+        self.pen_down = False
+        self.sheet.clear()
+        self.active_pairs: dict = {}
+        self.collision_events: list = []
+        self.collision_count = 0
+        self.rejected = 0
+        self.clamped = 0
+        if self.kernel is not None:
+            self.kernel.reset()
+        self._tick()
+
+    @property
+    def time_s(self) -> float:
+        return float(self.data.time)
+
+    def joint_state(self):
+        """(10,) position [rad], (10,) velocity [rad/s], (10,) effort [N*m] from the
+        actuator force (positive toward increasing joint angle)."""
+        d = self.data
+        return (d.qpos[self.qpos_adr].copy(), d.qvel[self.dof_adr].copy(),
+                d.actuator_force[self.act_ids].copy())
+
+    def pen_tip_m(self) -> np.ndarray:
+        return self.data.site_xpos[self.pen_site].copy()
+
+    # -- commands (bridge side) -----------------------------------------------------------
+    def _sample_goal(self) -> None:
+        if self.trajectory is None:
+            return
+        t = self.time_s - self.traj_start_s
+        q, qd = self.trajectory.sample(t)
+        self.goal_q = q
+        self.bridge_speed = commands.bridge_speed_rad_s(qd, self.settings, self.speed_cap_rad_s)
+        if t >= self.trajectory.duration_s:
+            self.trajectory = None
+            self.traj_state = 'settling'
+            self._settle_until_s = self.traj_start_s + self._traj_duration_s + SETTLE_S
+
+    def on_trajectory(self, names, times_s, positions, velocities=None) -> list:
+        """A JointTrajectory's fields; returns the fixes made, raises InvalidCommand."""
+        self._sample_goal()
+        if len(times_s) == 0:
+            if self.trajectory is not None:
+                self.traj_state = 'cancelled'
+            self.trajectory = None
+            return ['empty trajectory: motion stopped, holding the goals']
+        try:
+            traj, fixes = commands.check_trajectory(self.robot, names, times_s, positions,
+                                                    velocities, self.goal_q, self.settings)
+        except commands.InvalidCommand:
+            self.rejected += 1
+            raise
+        self.clamped += len(fixes)
+        self.trajectory = traj
+        self._traj_duration_s = traj.duration_s
+        self.traj_start_s = self.time_s
+        self.traj_state = 'running'
+        self.traj_count += 1
+        return fixes
+
+    def on_joint_command(self, names, positions, velocities=()) -> list:
+        """A direct JointState command; returns the fixes, raises InvalidCommand."""
+        self._sample_goal()
+        try:
+            (q, speed), fixes = commands.check_joint_command(
+                self.robot, names, positions, velocities, self.goal_q, self.settings)
+        except commands.InvalidCommand:
+            self.rejected += 1
+            raise
+        self.clamped += len(fixes)
+        if self.trajectory is not None:
+            self.traj_state = 'cancelled'
+        self.trajectory = None
+        self.goal_q = q
+        fixed = self.settings.moving_speed_rad_s
+        self.bridge_speed = float(min(max(fixed if fixed > 0 else speed, 1e-6),
+                                      self.speed_cap_rad_s))
+        return fixes
+
+    def _tick(self) -> None:
+        """One bridge tick: sample, encode (protocol), firmware clamp -> servo goals."""
+        self._sample_goal()
+        self.servo_goal, self.servo_speed, self.goal_units, self.speed_units = \
+            commands.quantise(self.robot, self.settings.protocol, self.goal_q,
+                              self.bridge_speed)
+        self._next_tick_s += 1.0 / self.settings.rate_hz
+
+    def progress(self) -> dict:
+        """progress 0..1, done, state, sim_time_s, eta_s of the last trajectory."""
+        t = self.time_s
+        state = self.traj_state
+        if state == 'settling' and t >= self._settle_until_s:
+            self.traj_state = state = 'done'
+        if state == 'running':
+            d = self._traj_duration_s
+            el = min(max(t - self.traj_start_s, 0.0), d)
+            return {'progress': el / d if d > 0 else 1.0, 'done': False, 'state': state,
+                    'sim_time_s': t, 'eta_s': max(0.0, self.traj_start_s + d + SETTLE_S - t)}
+        if state == 'settling':
+            return {'progress': 1.0, 'done': False, 'state': state, 'sim_time_s': t,
+                    'eta_s': max(0.0, self._settle_until_s - t)}
+        return {'progress': 1.0 if state == 'done' else 0.0, 'done': state == 'done',
+                'state': state, 'sim_time_s': t, 'eta_s': 0.0}
+
+    # -- simulation -----------------------------------------------------------------------
+    def advance(self, duration_s: float) -> None:
+        """Simulate `duration_s` seconds (rounded to whole physics steps)."""
+        steps = int(round(duration_s / self.dt))
+        m, d = self.model, self.data
+        ctrl = d.ctrl
+        act = self.act_ids
+        sample_every = self.sample_every
+        for _ in range(steps):
+            if d.time + 0.5 * self.dt >= self._next_tick_s:
+                self._tick()
+            # Speed-limited set point of each servo
+            err = self.servo_goal - self.setpoint
+            if math.isinf(self.servo_speed):
+                self.setpoint = self.servo_goal.copy()
+            else:
+                lim = self.servo_speed * self.dt
+                self.setpoint += np.clip(err, -lim, lim)
+            ctrl[act] = self.setpoint
+            mujoco.mj_step(m, d)
+            self._steps += 1
+            if self._steps % sample_every == 0:
+                self._sample_contacts()
+            if self.kernel is not None:
+                self.kernel.advance_to(d.time)
+
+    def _sample_contacts(self) -> None:
+        d = self.data
+        pen_on_board = False
+        if self.contacts_enabled and d.ncon:
+            geoms = d.contact.geom[:d.ncon]
+            seen = {}
+            for g1, g2 in geoms:
+                if {g1, g2} == {self.pen_geom, self.board_geom}:
+                    pen_on_board = True
+                    continue
+                b1, b2 = self._geom_body[g1], self._geom_body[g2]
+                if not (self._moving_body[b1] or self._moving_body[b2]):
+                    continue
+                key = (min(g1, g2), max(g1, g2))
+                seen[key] = (g1, g2, b1, b2)
+            if seen or self.active_pairs:
+                self._update_collisions(seen)
+        elif self.active_pairs:
+            self._update_collisions({})
+        if self.ink_enabled:
+            tip = d.site_xpos[self.pen_site]
+            down = pen_on_board or (tip[1] - self.board_top_m <= self.ink_tolerance_m)
+            if down or self.pen_down:
+                self.sheet.pen(tip, down)
+            self.pen_down = down
+
+    def _update_collisions(self, seen: dict) -> None:
+        m = self.model
+        for key, (g1, g2, b1, b2) in seen.items():
+            if key not in self.active_pairs:
+                names = sorted([(m.body(b1).name, m.geom(g1).name),
+                                (m.body(b2).name, m.geom(g2).name)],
+                               key=lambda bn: not self._moving_body[m.body(bn[0]).id])
+                ev = CollisionEvent(self.time_s, names[0][0], names[1][0], names[0][1],
+                                    names[1][1])
+                self.collision_count += 1
+                self.collision_events.append(ev)
+                del self.collision_events[:-MAX_EVENTS]
+                self.active_pairs[key] = ev
+        for key in [k for k in self.active_pairs if k not in seen]:
+            del self.active_pairs[key]
+
+    def collisions(self) -> list:
+        """The collisions active now, as events (first contact time, bodies, geoms)."""
+        return list(self.active_pairs.values())

@@ -122,7 +122,8 @@ def _int_value(value, what: str) -> float:
 
 
 def _clip(v: float, lo: int, hi: int) -> int:
-    return int(min(max(round(v), lo), hi))
+    """Round half up (as C's (x + 2) / 4 does for the paper form), then clamp."""
+    return int(min(max(math.floor(v + 0.5), lo), hi))
 
 
 def _servo_values(values, what: str) -> list:
@@ -301,6 +302,10 @@ class StreamDecoder:
         self._buf.clear()
 
     def feed(self, data) -> list:
+        return [frame for frame, _ in self.feed_raw(data)]
+
+    def feed_raw(self, data) -> list:
+        """Like feed(), as (frame, the frame's bytes on the wire) pairs."""
         out = []
         pending = list(bytes(data))
         pending.reverse()            # a stack: bytes to (re)scan, next byte at the end
@@ -338,7 +343,7 @@ class StreamDecoder:
             payload = bytes(buf[2:])
             if b == checksum(cmd, payload):
                 self.frames += 1
-                out.append(_parse(cmd, payload))
+                out.append((_parse(cmd, payload), bytes(buf) + bytes([b])))
                 buf.clear()
                 continue
             # wrong CK: drop the frame, resume the hunt at the byte after its header

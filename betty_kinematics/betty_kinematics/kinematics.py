@@ -259,13 +259,15 @@ class IkResult:
         return i, IkReason(int(self.reason.reshape(-1)[i]))
 
 
-def _wrap_into(theta, center, half_span, tol, lo, hi):
-    """Angle -> its representative nearest the limit window's centre, in-limit flag, clipped."""
-    d = theta - center
-    d -= TWO_PI * np.rint(d * (1.0 / TWO_PI))
-    inside = np.abs(d) <= half_span + tol
-    wrapped = np.clip(d + center, lo, hi)
-    return wrapped, inside
+# Range of the raw candidate angles before wrapping, [joint][branch] -> (lo, hi) [rad], from
+# psi in [-pi, pi], alpha in [0, pi/2], beta in [-pi/2, pi/2], q3 magnitude in [0, pi]:
+# a joint whose limit window (centre +- pi) contains the range needs no wrapping.
+_PI = math.pi
+_RAW_RANGES = (
+    ((-1.5 * _PI, _PI), (-_PI, 1.5 * _PI), (-2.0 * _PI, 0.5 * _PI), (-0.5 * _PI, 2.0 * _PI)),
+    ((-0.5 * _PI, 1.5 * _PI),) * 4,
+    ((-_PI, 0.0), (0.0, _PI), (-_PI, 0.0), (0.0, _PI)),
+)
 
 
 def ik(p, arm: str = 'right', q_prev=None, model=None, tol_m: float = 1e-9,
@@ -343,10 +345,28 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
     hs = l1 * np.sqrt((1.0 - c3) * (1.0 + c3))       # |h| = l1 |sin q3|
     rho = l0 + l1 * c3
 
-    # Projection of the upper arm on the shoulder xy-plane: w = |rho cos q2|.
+    # Projection of the upper arm on the shoulder xy-plane: w = |rho cos q2|, from
+    # w^2 = xy^2 - h^2 = rho^2 - z^2 (equal in exact arithmetic). The form with the smaller
+    # terms is the accurate one: rho^2 - z^2 near the shoulder-lateral axis (rho^2 + z^2 <
+    # r^2), xy^2 - h^2 near the shoulder-frontal axis. Negative = inside the cone about the
+    # frontal axis that the arm cannot reach.
     xy2 = px * px + py * py
-    axis_hole = np.sqrt(xy2) < hs - tol_m
-    w = np.sqrt(np.maximum(xy2 - hs * hs, 0.0))
+    use_rho = rho * rho + pz * pz < r2
+    axis_hole = np.where(use_rho, np.abs(pz) > np.abs(rho) + tol_m,
+                         np.sqrt(xy2) < hs - tol_m)
+    if axis_hole.any():
+        # Near the outer (inner) sphere the cone shrinks to the pole, which is reachable
+        # with the arm stretched (folded): snap those points onto the sphere.
+        idx = np.flatnonzero(axis_hole)
+        r = np.sqrt(r2[idx])
+        snap_out = idx[c.reach_max_m - r <= tol_m]
+        snap_in = idx[r - c.reach_min_m <= tol_m]
+        for snap, c3_snap in ((snap_out, 1.0), (snap_in, -1.0)):
+            c3[snap], hs[snap], rho[snap] = c3_snap, 0.0, l0 + l1 * c3_snap
+            t3[snap] = math.acos(c3_snap)
+            use_rho[snap] = False
+            axis_hole[snap] = False
+    w = np.sqrt(np.maximum(np.where(use_rho, rho * rho - pz * pz, xy2 - hs * hs), 0.0))
 
     psi = np.arctan2(py, px)
     alpha = np.arctan2(hs, w)                        # [0, pi/2]
@@ -377,27 +397,39 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
     if not all_finite:
         geometric &= finite
     center = lim.mean(axis=1)
-    half = 0.5 * (lim[:, 1] - lim[:, 0])
     m = px.shape[0]
-    score = np.empty((4, m))
+    best_score = np.full(m, np.inf)
+    best = np.full(m, -1, dtype=np.int8)
+    chosen = [ref[:, j].copy() for j in range(3)]
     for k in range(4):
         valid = geometric.copy()
         dist = np.zeros(m)
         for j, theta in enumerate((theta1[k], theta2[k], theta3[k])):
-            wrapped, inside = _wrap_into(theta, center[j], half[j], tol_rad,
-                                         lim[j, 0], lim[j, 1])
+            lo, hi = lim[j]
+            if _RAW_RANGES[j][k][0] >= center[j] - math.pi and \
+                    _RAW_RANGES[j][k][1] <= center[j] + math.pi:
+                wrapped = theta            # already the representative nearest the centre
+            else:
+                wrapped = theta - center[j]
+                wrapped -= TWO_PI * np.rint(wrapped * (1.0 / TWO_PI))
+                wrapped += center[j]
+            valid &= wrapped >= lo - tol_rad
+            valid &= wrapped <= hi + tol_rad
+            wrapped = np.minimum(np.maximum(wrapped, lo), hi)
             sols_out[:, k, j] = wrapped
-            valid &= inside
             diff = wrapped - ref[:, j]
             dist += diff * diff
         sols_ok_out[:, k] = valid
-        score[k] = np.where(valid, dist, np.inf)
-    best = np.argmin(score, axis=0)
-    solved = np.isfinite(score[best, np.arange(m)])
+        better = valid & (dist < best_score)
+        best_score = np.where(better, dist, best_score)
+        best[better] = k
+        for j in range(3):
+            np.copyto(chosen[j], sols_out[:, k, j], where=better)
+    solved = best >= 0
     ok_out[:] = solved
-    branch_out[:] = np.where(solved, best, -1)
-    chosen = sols_out[np.arange(m), best]
-    q_out[:] = np.where(solved[:, None], chosen, ref)
+    branch_out[:] = best
+    for j in range(3):
+        q_out[:, j] = chosen[j]
 
     reason = np.where(solved, IkReason.OK, IkReason.JOINT_LIMITS).astype(np.int8)
     reason[axis_hole] = IkReason.SHOULDER_AXIS

@@ -36,8 +36,8 @@ def _desc(text, read_only=False):
 
 class BridgeNode(Node):
 
-    def __init__(self):
-        super().__init__('bridge_node')
+    def __init__(self, **node_kwargs):
+        super().__init__('bridge_node', **node_kwargs)
         self.declare_parameter('port', '/dev/ttyUSB0', _desc(
             'serial device, pty path or pyserial URL (socket://host:port, loop://)', True))
         self.declare_parameter('baud', 57600, _desc('PC link baud rate, 8N1', True))

@@ -34,7 +34,7 @@ set(BETTY_CORE_SOURCES_ALL
   src/pid.c
   src/kernel.c
   src/tasks.c)
-set(BETTY_CORE_SOURCES src/pid.c)
+set(BETTY_CORE_SOURCES src/queue.c src/proto.c src/dxl.c src/pid.c)
 
 if(BETTY_AVR)
   include(port/atmega128/avr.cmake)

@@ -22,7 +22,7 @@ foreach(variant plain asan)
 endforeach()
 
 # One test file per module; each runs plain and under the sanitizers.
-set(BETTY_HOST_TESTS pid)
+set(BETTY_HOST_TESTS queue protocol dxl pid)
 foreach(module ${BETTY_HOST_TESTS})
   foreach(variant plain asan)
     set(exe test_${module}_${variant})
@@ -30,7 +30,7 @@ foreach(module ${BETTY_HOST_TESTS})
     target_link_libraries(${exe} PRIVATE betty_core_${variant})
     target_compile_options(${exe} PRIVATE ${BETTY_WARNINGS})
     target_compile_definitions(${exe} PRIVATE
-      BETTY_VECTORS_PATH="${CMAKE_CURRENT_SOURCE_DIR}/test/vectors.txt")
+      BETTY_VECTORS_PATH="${CMAKE_CURRENT_SOURCE_DIR}/test/vectors.txt" _POSIX_C_SOURCE=200809L)
     if(variant STREQUAL "plain")
       add_test(NAME ${module} COMMAND ${exe})
     else()
@@ -53,3 +53,14 @@ set_target_properties(betty_pid PROPERTIES
 add_test(NAME pid_ctypes
   COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test/check_pid_ctypes.py
           $<TARGET_FILE:betty_pid>)
+
+# The committed vectors are exactly what the generator writes from PROTOCOL.md's tables.
+add_test(NAME vectors_up_to_date
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/gen_vectors.py --check)
+
+# A queue whose size is not a power of two must not compile (the check is static).
+add_test(NAME queue_size_rejected_at_compile_time
+  COMMAND ${CMAKE_C_COMPILER} -std=c11 -fsyntax-only -I${CMAKE_CURRENT_SOURCE_DIR}/src
+          ${CMAKE_CURRENT_SOURCE_DIR}/test/queue_bad_size.c)
+set_tests_properties(queue_size_rejected_at_compile_time PROPERTIES
+  PASS_REGULAR_EXPRESSION "size must be a power of two")

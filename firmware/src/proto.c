@@ -1,0 +1,241 @@
+/* proto: see proto.h and firmware/PROTOCOL.md. */
+#include "proto.h"
+
+uint8_t proto_payload_len(uint8_t accept, uint8_t cmd)
+{
+    if (accept & PROTO_ACCEPT_TO_FW) {
+        switch (cmd) {
+        case PROTO_CMD_SYNC8:
+            return PROTO_LEN_SYNC8 - 3u;
+        case PROTO_CMD_SYNC10:
+            return PROTO_LEN_SYNC10 - 3u;
+        case PROTO_CMD_KERNEL:
+            return PROTO_LEN_KERNEL - 3u;
+        default:
+            break;
+        }
+    }
+    if (accept & PROTO_ACCEPT_TO_PC) {
+        switch (cmd) {
+        case PROTO_CMD_TORQUE:
+            return PROTO_LEN_TORQUE - 3u;
+        case PROTO_CMD_STATUS:
+            return PROTO_LEN_STATUS - 3u;
+        default:
+            break;
+        }
+    }
+    return 0;
+}
+
+uint8_t proto_checksum(uint8_t cmd, const uint8_t *payload, uint8_t len)
+{
+    uint8_t sum = cmd;
+
+    for (uint8_t i = 0; i < len; i++) {
+        sum = (uint8_t)(sum + payload[i]);
+    }
+    return (uint8_t)~sum;
+}
+
+void proto_decoder_init(proto_decoder_t *d, uint8_t accept)
+{
+    d->accept = accept;
+    d->state = PROTO_HUNT;
+    d->cmd = 0;
+    d->need = 0;
+    d->have = 0;
+    d->frames = 0;
+    d->bad_frames = 0;
+    d->unknown_cmds = 0;
+}
+
+uint8_t proto_decode_byte(proto_decoder_t *d, uint8_t byte)
+{
+    switch (d->state) {
+    case PROTO_HUNT:
+        if (byte == PROTO_HEADER) {
+            d->state = PROTO_CMD;
+        }
+        return 0;
+    case PROTO_CMD:
+        if (byte == PROTO_HEADER) {
+            return 0;                       /* FF FF: the second FF is the header */
+        }
+        d->need = proto_payload_len(d->accept, byte);
+        if (d->need == 0) {
+            d->unknown_cmds++;              /* unknown CMD: hunt again from this byte */
+            d->state = PROTO_HUNT;
+            return 0;
+        }
+        d->cmd = byte;
+        d->have = 0;
+        d->state = PROTO_PAYLOAD;
+        return 0;
+    case PROTO_PAYLOAD:
+        if (byte == PROTO_HEADER) {
+            d->bad_frames++;                /* FF inside the payload: a new frame starts */
+            d->state = PROTO_CMD;
+            return 0;
+        }
+        d->payload[d->have++] = byte;
+        if (d->have == d->need) {
+            d->state = PROTO_CK;
+        }
+        return 0;
+    case PROTO_CK:
+    default:
+        if (byte == proto_checksum(d->cmd, d->payload, d->need)) {
+            d->frames++;
+            d->state = PROTO_HUNT;
+            return d->cmd;
+        }
+        /* Wrong CK: the hunt resumes at the byte after the header. CMD and payload hold
+         * no FF, so only the CK byte itself can start the next frame. */
+        d->bad_frames++;
+        d->state = (byte == PROTO_HEADER) ? PROTO_CMD : PROTO_HUNT;
+        return 0;
+    }
+}
+
+/* Join two 7-bit bytes, high part first (bit 7 of each is ignored). */
+static uint16_t join14(const uint8_t *p)
+{
+    return (uint16_t)(((uint16_t)(p[0] & 0x7Fu) << 7) | (p[1] & 0x7Fu));
+}
+
+/* Split a value into two 7-bit bytes, high part first; v must be <= 16383. */
+static void split14(uint16_t v, uint8_t *p)
+{
+    p[0] = (uint8_t)((v >> 7) & 0x7Fu);
+    p[1] = (uint8_t)(v & 0x7Fu);
+}
+
+/* v limited to hi. */
+static uint16_t sat16(uint16_t v, uint16_t hi)
+{
+    return v > hi ? hi : v;
+}
+
+/* Nearest byte of v / 4, clamped to 0..0xFE; nonzero when v is nonzero (for speeds). */
+static uint8_t quarter(uint16_t v, bool keep_nonzero)
+{
+    uint16_t q = (uint16_t)((v + 2u) / 4u);
+
+    if (q > 0xFEu) {
+        q = 0xFEu;
+    }
+    if (keep_nonzero && q == 0u && v > 0u) {
+        q = 1u;
+    }
+    return (uint8_t)q;
+}
+
+/* FF, cmd, the payload already at out[2..], then CK; returns the frame length. */
+static uint8_t finish(uint8_t cmd, uint8_t *out, uint8_t payload_len)
+{
+    out[0] = PROTO_HEADER;
+    out[1] = cmd;
+    out[2u + payload_len] = proto_checksum(cmd, out + 2, payload_len);
+    return (uint8_t)(payload_len + 3u);
+}
+
+void proto_parse_sync(uint8_t cmd, const uint8_t *payload, proto_sync_t *out)
+{
+    if (cmd == PROTO_CMD_SYNC8) {
+        out->speed = (uint16_t)(payload[0] * 4u);
+        for (uint8_t i = 0; i < PROTO_SERVOS; i++) {
+            out->pos[i] = (uint16_t)(payload[1u + i] * 4u);
+        }
+        return;
+    }
+    out->speed = join14(payload);
+    for (uint8_t i = 0; i < PROTO_SERVOS; i++) {
+        out->pos[i] = join14(payload + 2u + 2u * i);
+    }
+}
+
+void proto_parse_kernel(const uint8_t *payload, proto_kernel_t *out)
+{
+    out->mode = payload[0];
+    out->rate_hz = join14(payload + 1);
+}
+
+void proto_parse_torque(const uint8_t *payload, proto_torque_t *out)
+{
+    out->seq = payload[0];
+    for (uint8_t i = 0; i < PROTO_SERVOS; i++) {
+        out->pos[i] = join14(payload + 1u + 4u * i);
+        out->load[i] = join14(payload + 3u + 4u * i);
+    }
+    out->latency_us = ((uint32_t)(payload[41] & 0x7Fu) << 14)
+                      | ((uint32_t)(payload[42] & 0x7Fu) << 7) | (payload[43] & 0x7Fu);
+    out->rate_hz = join14(payload + 44);
+}
+
+void proto_parse_status(const uint8_t *payload, proto_status_t *out)
+{
+    out->bad_frames = join14(payload);
+    out->overflows = join14(payload + 2);
+    out->stack_faults = payload[4];
+    out->timeouts = join14(payload + 5);
+    out->dxl_errors = payload[7];
+    out->bad_status = join14(payload + 8);
+    out->applied = join14(payload + 10);
+    out->jitter16 = payload[13];
+}
+
+uint8_t proto_encode_sync8(const proto_sync_t *in, uint8_t out[PROTO_LEN_SYNC8])
+{
+    out[2] = quarter(in->speed, true);
+    for (uint8_t i = 0; i < PROTO_SERVOS; i++) {
+        out[3u + i] = quarter(in->pos[i], false);
+    }
+    return finish(PROTO_CMD_SYNC8, out, PROTO_LEN_SYNC8 - 3u);
+}
+
+uint8_t proto_encode_sync10(const proto_sync_t *in, uint8_t out[PROTO_LEN_SYNC10])
+{
+    split14(sat16(in->speed, PROTO_MAX10), out + 2);
+    for (uint8_t i = 0; i < PROTO_SERVOS; i++) {
+        split14(sat16(in->pos[i], PROTO_MAX10), out + 4u + 2u * i);
+    }
+    return finish(PROTO_CMD_SYNC10, out, PROTO_LEN_SYNC10 - 3u);
+}
+
+uint8_t proto_encode_kernel(const proto_kernel_t *in, uint8_t out[PROTO_LEN_KERNEL])
+{
+    out[2] = in->mode > 0x7Fu ? 0x7Fu : in->mode;
+    split14(sat16(in->rate_hz, PROTO_MAX14), out + 3);
+    return finish(PROTO_CMD_KERNEL, out, PROTO_LEN_KERNEL - 3u);
+}
+
+uint8_t proto_encode_torque(const proto_torque_t *in, uint8_t out[PROTO_LEN_TORQUE])
+{
+    uint32_t lat = in->latency_us > PROTO_MAX21 ? PROTO_MAX21 : in->latency_us;
+
+    out[2] = in->seq & 0x7Fu;
+    for (uint8_t i = 0; i < PROTO_SERVOS; i++) {
+        split14(sat16(in->pos[i], PROTO_MAX10), out + 3u + 4u * i);
+        split14(sat16(in->load[i], PROTO_MAX11), out + 5u + 4u * i);
+    }
+    out[43] = (uint8_t)((lat >> 14) & 0x7Fu);
+    out[44] = (uint8_t)((lat >> 7) & 0x7Fu);
+    out[45] = (uint8_t)(lat & 0x7Fu);
+    split14(sat16(in->rate_hz, PROTO_MAX14), out + 46);
+    return finish(PROTO_CMD_TORQUE, out, PROTO_LEN_TORQUE - 3u);
+}
+
+uint8_t proto_encode_status(const proto_status_t *in, uint8_t out[PROTO_LEN_STATUS])
+{
+    split14(sat16(in->bad_frames, PROTO_MAX14), out + 2);
+    split14(sat16(in->overflows, PROTO_MAX14), out + 4);
+    out[6] = in->stack_faults & 0x7Fu;
+    split14((uint16_t)(in->timeouts & 0x3FFu), out + 7);
+    out[9] = in->dxl_errors & 0x7Fu;
+    split14(sat16(in->bad_status, PROTO_MAX14), out + 10);
+    split14((uint16_t)(in->applied & PROTO_MAX14), out + 12);
+    out[14] = 0;
+    out[15] = in->jitter16 > 0x7Fu ? 0x7Fu : in->jitter16;
+    return finish(PROTO_CMD_STATUS, out, PROTO_LEN_STATUS - 3u);
+}

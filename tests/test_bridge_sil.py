@@ -1,0 +1,261 @@
+"""Software in the loop: the real bridge_node process and the real AVR firmware in simavr.
+
+    test node --/betty/joint_trajectory--> bridge_node --pty relay--> betty_simavr
+    (rclpy, in-process)  <--/joint_states--  (console script)        (firmware .elf,
+                         <--/diagnostics--                            10 virtual servos)
+
+The relay is a pty of this test's own between the bridge and the harness's pty: closing it
+is an unplugged USB adapter (the bridge's port vanishes and its reads fail), reopening it at
+the same path is the adapter plugged back in. The harness and the firmware keep running.
+"""
+import os
+import pathlib
+import pty
+import select
+import sys
+import threading
+import time
+import tty
+
+from builtin_interfaces.msg import Duration
+from diagnostic_msgs.msg import DiagnosticArray
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+from betty_bridge import units
+from betty_bringup import graph
+from betty_description import default
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+import simavr_harness  # noqa: E402
+
+M = default()
+NAMES = M.joint_names
+DXL_SYNC_WRITE = 0x83
+GOAL_POSITION = 0x1E
+
+
+class PtyRelay:
+    """Copies bytes between the harness's pty and a pty of its own at `link_path`."""
+
+    def __init__(self, harness_port, link_path):
+        self.link_path = pathlib.Path(link_path)
+        self.upstream = os.open(harness_port, os.O_RDWR | os.O_NOCTTY)
+        tty.setraw(self.upstream)
+        self.master = self.slave = None
+        self.lock = threading.Lock()
+        self.stop_event = threading.Event()
+        self.plug()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def plug(self):
+        master, slave = pty.openpty()
+        tty.setraw(master)
+        tty.setraw(slave)
+        if self.link_path.is_symlink():
+            self.link_path.unlink()
+        self.link_path.symlink_to(os.ttyname(slave))
+        with self.lock:
+            self.master, self.slave = master, slave
+
+    def unplug(self):
+        with self.lock:
+            master, slave = self.master, self.slave
+            self.master = self.slave = None
+        for fd in (master, slave):
+            os.close(fd)
+        self.link_path.unlink()
+
+    def close(self):
+        self.stop_event.set()
+        self.thread.join(2.0)
+        if self.master is not None:
+            self.unplug()
+        os.close(self.upstream)
+
+    def _run(self):
+        while not self.stop_event.is_set():
+            with self.lock:
+                master = self.master
+            fds = [self.upstream] + ([master] if master is not None else [])
+            try:
+                ready, _, _ = select.select(fds, [], [], 0.01)
+                for fd in ready:
+                    data = os.read(fd, 4096)
+                    if fd == self.upstream:
+                        if master is not None:        # unplugged: the bytes are lost
+                            os.write(master, data)
+                    else:
+                        os.write(self.upstream, data)
+            except OSError:
+                time.sleep(0.005)
+
+
+def bus_goals(packets):
+    """Goal positions (10,) of every Dynamixel SYNC_WRITE of goal position in the bus log."""
+    out = []
+    for p in packets:
+        d = p.data
+        if (p.direction == 'fw>bus' and not p.note and len(d) == 58 and d[2] == 0xFE
+                and d[4] == DXL_SYNC_WRITE and d[5] == GOAL_POSITION):
+            out.append([d[8 + 5 * i] | (d[9 + 5 * i] << 8) for i in range(10)])
+    return np.array(out)
+
+
+def trajectory(names, points):
+    msg = JointTrajectory()
+    msg.joint_names = names
+    for t, q in points:
+        pt = JointTrajectoryPoint()
+        pt.positions = [float(x) for x in q]
+        pt.time_from_start = Duration(sec=int(t), nanosec=int(round((t % 1) * 1e9)))
+        msg.points.append(pt)
+    return msg
+
+
+class Probe:
+    def __init__(self):
+        self.node = rclpy.create_node('bridge_sil_probe')
+        self.joint_states, self.diags = [], []
+        self.node.create_subscription(JointState, '/joint_states', self.joint_states.append,
+                                      50)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diags.append, 10)
+        self.traj_pub = self.node.create_publisher(JointTrajectory, '/betty/joint_trajectory',
+                                                   10)
+        self.ex = SingleThreadedExecutor()
+        self.ex.add_node(self.node)
+
+    def spin_until(self, cond, timeout_s):
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if cond():
+                return True
+            self.ex.spin_once(timeout_sec=0.05)
+        return cond()
+
+    def status(self, name):
+        for arr in reversed(self.diags):
+            for s in arr.status:
+                if s.name == name:
+                    return {kv.key: kv.value for kv in s.values}
+        return {}
+
+
+@pytest.fixture(scope='module')
+def ros():
+    rclpy.init()
+    yield
+    rclpy.shutdown()
+
+
+def test_bridge_drives_the_firmware_and_survives_an_unplugged_pty(ros, tmp_path):
+    reason = simavr_harness.missing()
+    if reason:
+        pytest.skip(reason)
+    bus_log = tmp_path / 'bus.log'
+    link_path = tmp_path / 'ttyCM2'
+    with simavr_harness.SimavrHarness(bus_log=bus_log) as sim:
+        relay = PtyRelay(sim.port, link_path)
+        bridge = graph.NodeProcess('betty_bridge', 'bridge_node', log_dir=tmp_path, params={
+            'port': str(link_path), 'rate_hz': 50.0, 'protocol': 'full10',
+            'diagnostics_period_s': 0.25}).start()
+        probe = Probe()
+        try:
+            _drive_and_check(sim, relay, bridge, probe, bus_log)
+        finally:
+            code = bridge.stop(timeout_s=5.0)
+            probe.node.destroy_node()
+            relay.close()
+        assert code == 0, f'bridge_node exit code {code}; log:\n{bridge.log_text()[-2000:]}'
+
+
+def _drive_and_check(sim, relay, bridge, probe, bus_log):
+    log = bridge.log_text
+    assert probe.spin_until(lambda: len(probe.joint_states) >= 3, 30.0), \
+        f'no /joint_states from bridge_node; its log:\n{log()[-2000:]}'
+
+    # 1. a trajectory becomes the right goals on the virtual servos
+    target = {'head_pan': 0.4, 'r_shoulder_frontal': -1.2, 'r_elbow': -1.3,
+              'l_shoulder_lateral': -0.4}
+    names = list(target)
+    start = np.array(probe.joint_states[-1].position)
+    mid = [0.5 * (start[NAMES.index(n)] + target[n]) for n in names]
+    probe.traj_pub.publish(trajectory(names, [(0.8, mid), (1.6, [target[n] for n in names])]))
+    assert probe.spin_until(lambda: probe.status('bridge/trajectory').get('done') == 'true',
+                            15.0), f'trajectory never done; log:\n{log()[-2000:]}'
+    q_final = np.array(start)
+    for n, q in target.items():
+        q_final[NAMES.index(n)] = q
+    # joints the trajectory did not name held the goal the bridge seeded them with
+    want = units.goal_positions(M, q_final)
+    held = [i for i, n in enumerate(NAMES) if n not in target]
+
+    def servo_goals():
+        state = sim.state()
+        return np.array([state.servos[i + 1]['goal'] for i in range(10)])
+
+    moving = [NAMES.index(n) for n in names]
+    assert probe.spin_until(lambda: np.array_equal(servo_goals()[moving], want[moving]), 5.0), \
+        f'servo goals {servo_goals()} != {want}'
+    sim.flush_logs()
+    goals_on_bus = bus_goals(simavr_harness.read_bus_log(bus_log))
+    assert len(goals_on_bus) > 20, 'too few SYNC_WRITEs on the bus'
+    assert np.array_equal(goals_on_bus[-1][moving], want[moving])
+    # interpolated in time: the head pan passed through many intermediate goals
+    pan = goals_on_bus[:, NAMES.index('head_pan')]
+    assert len(np.unique(pan)) > 10
+    seeded = goals_on_bus[0]
+    assert np.all(np.sign(np.diff(pan)) * np.sign(want[NAMES.index('head_pan')] - pan[0]) >= 0)
+    assert np.all(np.abs(goals_on_bus[-1][held] - seeded[held]) <= 1)
+
+    # 2. /joint_states carries what the virtual servos report
+    time.sleep(0.5)                               # let the servos settle
+    n_js = len(probe.joint_states)
+    assert probe.spin_until(lambda: len(probe.joint_states) > n_js + 2, 5.0)
+    state = sim.state()
+    loads = [state.servos[i + 1]['load'] for i in range(10)]
+    positions = [state.servos[i + 1]['position'] for i in range(10)]
+    js = probe.joint_states[-1]
+    effort_want = units.loads_to_effort_nm(M, loads)
+    q_want = units.positions_to_rad(M, positions)
+    unit_nm = M.dynamixel.load_unit_fraction * M.stall_torques_nm()
+    assert np.any(np.abs(effort_want) > 0), f'virtual servos report no load: {loads}'
+    assert np.all(np.abs(np.array(js.effort) - effort_want) <= 3 * unit_nm + 1e-9), \
+        f'effort {list(js.effort)} vs servo loads {loads} ({effort_want})'
+    assert np.allclose(js.position, q_want, atol=3 * M.dynamixel.position_unit_rad)
+    kernel = probe.status('bridge/kernel')
+    assert kernel.get('tick_hz', '0') not in ('', '0')
+    assert kernel.get('latency_us', '') != ''
+
+    # 3. unplug: the bridge notices, drops what arrives meanwhile, and recovers on replug
+    relay.unplug()
+    assert probe.spin_until(
+        lambda: probe.status('bridge/link').get('link_state') == 'disconnected', 10.0), \
+        f'bridge never saw the link drop; log:\n{log()[-2000:]}'
+    stale_target = 1.0
+    probe.traj_pub.publish(trajectory(['head_pan'], [(0.5, [stale_target])]))
+    assert probe.spin_until(
+        lambda: probe.status('bridge/commands').get('dropped_while_disconnected') == '1', 5.0)
+    assert bridge.alive()
+    relay.plug()
+    n_js = len(probe.joint_states)
+    assert probe.spin_until(lambda: len(probe.joint_states) > n_js + 3, 20.0), \
+        f'no /joint_states after replug; log:\n{log()[-2000:]}'
+    assert probe.status('bridge/link').get('link_state') == 'connected' or probe.spin_until(
+        lambda: probe.status('bridge/link').get('link_state') == 'connected', 5.0)
+    pan = NAMES.index('head_pan')
+    stale_goal = units.goal_positions(M, np.where(np.arange(10) == pan, stale_target,
+                                                  q_final))[pan]
+    time.sleep(0.5)
+    assert servo_goals()[pan] != stale_goal, 'the trajectory sent while unplugged was replayed'
+    # and it takes new commands again
+    probe.traj_pub.publish(trajectory(['head_pan'], [(0.6, [-0.3])]))
+    new_goal = units.goal_positions(M, np.where(np.arange(10) == pan, -0.3, q_final))[pan]
+    assert probe.spin_until(lambda: servo_goals()[pan] == new_goal, 10.0)
+    assert 'link down' in log() and log().count('link connected') >= 2

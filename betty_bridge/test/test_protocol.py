@@ -193,7 +193,10 @@ def _read_vectors():
         keys = {}
         for pair in pairs:
             k, v = pair.split('=', 1)
-            keys[k] = [int(x) for x in v.split(',')] if ',' in v else int(v)
+            if ',' in v:
+                keys[k] = [int(x) for x in v.split(',')]
+            else:
+                keys[k] = int(v) if v.lstrip('-').isdigit() else v   # e.g. dir=fw
         rows.append((n, kind, name, bytes.fromhex(hexstr), keys))
     return rows
 
@@ -243,11 +246,13 @@ def test_vectors_encode_and_decode_byte_exact():
 def test_vectors_streams_give_the_counted_frames():
     streams = [row for row in _read_vectors() if row[1] == 'stream']
     assert streams
+    directions = {'fw': p.TO_FIRMWARE, 'pc': p.TO_PC}
     for n, _, name, data, k in streams:
-        dec = p.StreamDecoder(p.TO_FIRMWARE + p.TO_PC)
+        accept = directions[k['dir']]            # dir=fw: the firmware's decoder; pc: ours
+        dec = p.StreamDecoder(accept)
         frames = dec.feed(data)
         assert (len(frames), dec.bad_frames) == (k['frames'], k['bad']), \
             f'{VECTORS.name}:{n} {name}'
         # byte by byte gives the same
-        dec2 = p.StreamDecoder(p.TO_FIRMWARE + p.TO_PC)
+        dec2 = p.StreamDecoder(accept)
         assert [f for b in data for f in dec2.feed(bytes([b]))] == frames

@@ -28,7 +28,8 @@ setup(
     zip_safe=True,
     maintainer='Betty maintainers',
     maintainer_email='betty@example.org',
-    description='DH forward kinematics, geometric inverse kinematics and trajectory timing for Betty',
+    description=('DH forward kinematics, geometric inverse kinematics and trajectory timing '
+                 'for Betty'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -1,38 +1,182 @@
-"""ik_node: drawing path to a timed joint trajectory
+"""ik_node: drawing path -> timed joint trajectory of the right arm.
 
-Thin ROS adapter; the maths lives in modules that never import rclpy.
+Subscribes /betty/drawing_path (nav_msgs/Path, frame torso, reliable) and /joint_states
+(the start pose); publishes /betty/joint_trajectory (trajectory_msgs/JointTrajectory,
+reliable: the right-arm joints of betty.yaml, positions and velocities, header stamp 0 =
+start on receipt) and /diagnostics. A path with any pose that cannot be drawn is rejected
+whole: an error log line and an ERROR DiagnosticStatus naming the first bad pose (index,
+coordinates, reason); nothing is published for it.
+Thin ROS adapter: the maths is betty_kinematics.trajectory.
 """
+import dataclasses
+import math
+
+from builtin_interfaces.msg import Duration
+from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import KeyValue
+from nav_msgs.msg import Path
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
-from diagnostic_msgs.msg import DiagnosticArray
-from nav_msgs.msg import Path
+from rclpy.qos import QoSProfile
+from rclpy.qos import ReliabilityPolicy
+from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+from betty_description import default
+from betty_kinematics import trajectory
+
+ARM = 'right'
+STATUS_NAME = 'ik_node: drawing path'
+HARDWARE_ID = 'betty_right_arm'
+# parameter -> (description, lower bound (exclusive), upper bound (inclusive))
+PARAMETERS = {
+    'pen_speed_m_s': ('pen-tip speed cap on the sheet [m/s]', 0.0, 0.5),
+    'travel_speed_m_s': ('pen-tip speed cap off the sheet [m/s]', 0.0, 2.0),
+    'speed_fraction': ("fraction of each servo's no-load speed to use", 0.0, 1.0),
+    'accel_m_s2': ('pen-tip acceleration along the path [m/s^2]', 0.0, 20.0),
+    'max_step_m': ('sample spacing on the sheet [m]', 0.0, 0.01),
+    'travel_step_m': ('sample spacing off the sheet [m]', 0.0, 0.05),
+    'junction_deviation_m': ('corner rounding allowed by the corner-speed rule [m]', 0.0, 0.01),
+    'max_joint_step_rad': ('largest joint step between samples [rad]', 0.0, 1.0),
+}
+
+
+def check_parameter(name, value):
+    """None if `value` is fine for parameter `name`, else the reason (no side effects)."""
+    if name == 'start_from_joint_states':
+        return None if isinstance(value, bool) else f'{name} must be a bool, got {value!r}'
+    if name not in PARAMETERS:
+        return None
+    _, lo, hi = PARAMETERS[name]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not math.isfinite(value) or not (lo < value <= hi):
+        return f'{name} must be a number in ({lo}, {hi}], got {value!r}'
+    return None
 
 
 class IkNode(Node):
 
-    def __init__(self):
-        super().__init__('ik_node')
+    def __init__(self, **node_kwargs):
+        super().__init__('ik_node', **node_kwargs)
+        defaults = trajectory.TimingParams()
+        for name, (text, _, _) in PARAMETERS.items():
+            self.declare_parameter(name, float(getattr(defaults, name)),
+                                   ParameterDescriptor(description=text))
+        self.declare_parameter('start_from_joint_states', True, ParameterDescriptor(
+            description='start from the last /joint_states pose (else from pose home)'))
+        for name in list(PARAMETERS) + ['start_from_joint_states']:
+            error = check_parameter(name, self.get_parameter(name).value)
+            if error:
+                raise ValueError(error)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self.declare_parameter('pen_speed_m_s', 0.05)
-
-        self.traj_pub = self.create_publisher(JointTrajectory, '/betty/joint_trajectory', 10)
+        self.model = default()
+        self.joint_names = self.model.arm_joint_names(ARM)
+        self._q_now = None
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.traj_pub = self.create_publisher(JointTrajectory, '/betty/joint_trajectory',
+                                              reliable)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Path, '/betty/drawing_path', lambda m: None, 10)
-        self.get_logger().warn('ik_node cannot yet: solve inverse kinematics (kinematics not built yet)')
+        self.create_subscription(Path, '/betty/drawing_path', self._on_path, reliable)
+        self.create_subscription(JointState, '/joint_states', self._on_joint_states, 10)
+        self.get_logger().info(f'ready: /betty/drawing_path -> /betty/joint_trajectory '
+                               f'({", ".join(self.joint_names)})')
+
+    # -- parameters ------------------------------------------------------------------------
+    def _on_set_parameters(self, params):
+        for p in params:
+            error = check_parameter(p.name, p.value)
+            if error:
+                return SetParametersResult(successful=False, reason=error)
+        return SetParametersResult(successful=True)
+
+    def timing_params(self) -> trajectory.TimingParams:
+        return trajectory.TimingParams(**{
+            f.name: float(self.get_parameter(f.name).value)
+            for f in dataclasses.fields(trajectory.TimingParams)})
+
+    # -- callbacks ---------------------------------------------------------------------------
+    def _on_joint_states(self, msg: JointState):
+        index = {n: i for i, n in enumerate(msg.name)}
+        if all(n in index for n in self.joint_names) and len(msg.position) == len(msg.name):
+            q = np.array([msg.position[index[n]] for n in self.joint_names], dtype=float)
+            if np.isfinite(q).all():
+                self._q_now = q
+
+    def _on_path(self, msg: Path):
+        if msg.header.frame_id not in ('', 'torso'):
+            self._reject(-1, (math.nan,) * 3, 'WRONG_FRAME',
+                         f"path frame {msg.header.frame_id!r}, expected 'torso'")
+            return
+        points = np.array([[ps.pose.position.x, ps.pose.position.y, ps.pose.position.z]
+                           for ps in msg.poses], dtype=float).reshape(-1, 3)
+        q_start = self._q_now if self.get_parameter('start_from_joint_states').value else None
+        try:
+            traj = trajectory.plan(points, q_start=q_start, params=self.timing_params(),
+                                   arm=ARM, model=self.model)
+        except trajectory.PlanError as err:
+            self._reject(err.index, err.point_m, err.reason, str(err))
+            return
+        self.traj_pub.publish(self._to_msg(traj))
+        self._q_now = traj.q_rad[-1].copy()
+        self.get_logger().info(
+            f'path of {len(points)} poses -> trajectory of {len(traj)} points, '
+            f'{traj.duration_s:.1f} s (pen down {traj.pen_down_length_m:.3f} m, '
+            f'pen up {traj.pen_up_length_m:.3f} m)')
+        self._diagnose(DiagnosticStatus.OK, f'trajectory of {len(traj)} points published', {
+            'poses': len(points), 'points': len(traj), 'duration_s': f'{traj.duration_s:.3f}',
+            'pen_down_length_m': f'{traj.pen_down_length_m:.4f}',
+            'pen_up_length_m': f'{traj.pen_up_length_m:.4f}'})
+
+    def _reject(self, index, point, reason, text):
+        x, y, z = (float(v) for v in point)
+        self.get_logger().error(f'drawing path rejected, nothing published: {text}')
+        self._diagnose(DiagnosticStatus.ERROR, f'drawing path rejected: {text}', {
+            'index': index, 'x_m': f'{x:.6f}', 'y_m': f'{y:.6f}', 'z_m': f'{z:.6f}',
+            'reason': reason})
+
+    def _diagnose(self, level, message, values):
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [DiagnosticStatus(
+            level=level, name=STATUS_NAME, message=message, hardware_id=HARDWARE_ID,
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])]
+        self.diag_pub.publish(arr)
+
+    def _to_msg(self, traj) -> JointTrajectory:
+        msg = JointTrajectory()
+        msg.header.frame_id = 'torso'
+        msg.joint_names = list(self.joint_names)
+        ns = np.round(traj.t_s * 1e9).astype(np.int64)
+        positions = traj.q_rad.tolist()
+        velocities = traj.qd_rad_s.tolist()
+        points = []
+        for k in range(len(traj)):
+            sec, nanosec = divmod(int(ns[k]), 1_000_000_000)
+            points.append(JointTrajectoryPoint(
+                positions=positions[k], velocities=velocities[k],
+                time_from_start=Duration(sec=sec, nanosec=nanosec)))
+        msg.points = points
+        return msg
 
 
 def main(args=None):
     rclpy.init(args=args)
-    node = IkNode()
+    node = None
     try:
+        node = IkNode()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
 
 

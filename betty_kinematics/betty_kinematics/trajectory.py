@@ -1,0 +1,273 @@
+"""Timed joint trajectories for drawing: Cartesian poses with pen up/down in, joint
+waypoints with time_from_start out. Pure numpy, no rclpy.
+
+How (details in the package README, "Trajectory timing"):
+1. The poses (frame torso) follow the drawing-path contract: a pose is pen-up when it stands
+   more than pen_lift_m / 2 above the sheet. The path is: the start pose (home by default)
+   -> every pose in order -> home, each leg a straight line in Cartesian space.
+2. Every leg is sampled: drawing legs (both ends on the sheet) at <= max_step_m, the other
+   legs (travel, pen lift and descent, approach, return) at <= travel_step_m, so the pen
+   follows straight lines on the sheet and never dips towards it between samples.
+3. IK on every sample, keeping one solution branch as long as it stays within the limits.
+4. A speed cap per sample interval: the Cartesian speed limit of the leg (pen_speed_m_s on
+   the sheet, travel_speed_m_s elsewhere) and, for each joint, speed_fraction times its
+   servo's no-load speed divided by that joint's |dq/ds| on the interval.
+5. Corner speeds from the junction-deviation rule, rest at the start, the end and every
+   pen-state change; then a forward and a backward pass with the path acceleration accel_m_s2
+   give a trapezoidal speed profile (constant acceleration, cruise, constant deceleration)
+   that honours every cap.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from betty_description import default as _default_model
+from betty_kinematics.kinematics import IkReason
+from betty_kinematics.kinematics import chain
+from betty_kinematics.kinematics import fk
+from betty_kinematics.kinematics import ik
+
+
+@dataclasses.dataclass(frozen=True)
+class TimingParams:
+    """The knobs of `plan`; every one is a ROS parameter of ik_node with the same name."""
+    pen_speed_m_s: float = 0.05        # pen-tip speed cap on the sheet
+    travel_speed_m_s: float = 0.25     # pen-tip speed cap off the sheet
+    speed_fraction: float = 0.8        # of each servo's no-load speed (m.max_speeds_rad_s)
+    accel_m_s2: float = 0.5            # pen-tip acceleration along the path
+    max_step_m: float = 0.001          # sample spacing on the sheet
+    travel_step_m: float = 0.005       # sample spacing off the sheet
+    junction_deviation_m: float = 0.0002   # corner rounding allowed by the corner-speed rule
+    max_joint_step_rad: float = 0.25   # larger jumps between samples = no continuous solution
+
+    def validate(self):
+        """Raise ValueError naming the first bad value."""
+        for name in ('pen_speed_m_s', 'travel_speed_m_s', 'accel_m_s2', 'max_step_m',
+                     'travel_step_m', 'junction_deviation_m', 'max_joint_step_rad'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
+        if not (0.0 < self.speed_fraction <= 1.0):
+            raise ValueError(f'speed_fraction must be in (0, 1], got {self.speed_fraction!r}')
+        return self
+
+
+class PlanError(ValueError):
+    """A path that cannot be drawn; names the first bad input pose.
+
+    index: index of the input pose (for a failure between poses: the pose the leg starts
+    from; -1 for the approach from the start pose); point_m: (3,) the failing point, frame
+    torso; reason: an IkReason name or 'BELOW_SHEET' / 'DISCONTINUOUS' / 'EMPTY'.
+    """
+
+    def __init__(self, index, point_m, reason, detail=''):
+        self.index = int(index)
+        self.point_m = np.asarray(point_m, dtype=float).copy()
+        self.reason = str(reason)
+        x, y, z = self.point_m
+        where = 'the approach from the start pose' if self.index < 0 else f'pose {self.index}'
+        super().__init__(f'{where} at ({x:.4f}, {y:.4f}, {z:.4f}) m: {self.reason}'
+                         + (f' ({detail})' if detail else ''))
+
+
+@dataclasses.dataclass(frozen=True)
+class Trajectory:
+    """A timed joint trajectory of one arm; K samples.
+
+    t_s: (K,) time from start [s], strictly increasing from 0.
+    q_rad: (K, 3) joint positions, DH order (joint_names). qd_rad_s: (K, 3) joint velocities.
+    p_m: (K, 3) pen-tip positions, frame torso. pen_down: (K,) bool, sample on the sheet.
+    leg: (K,) int, input pose each sample's leg starts from (-1 approach, n-1 return).
+    """
+    joint_names: tuple
+    t_s: np.ndarray
+    q_rad: np.ndarray
+    qd_rad_s: np.ndarray
+    p_m: np.ndarray
+    pen_down: np.ndarray
+    leg: np.ndarray
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1])
+
+    def __len__(self):
+        return int(self.t_s.shape[0])
+
+    @property
+    def pen_down_length_m(self) -> float:
+        d = np.linalg.norm(np.diff(self.p_m, axis=0), axis=-1)
+        return float(d[self.pen_down[:-1] & self.pen_down[1:]].sum())
+
+    @property
+    def pen_up_length_m(self) -> float:
+        d = np.linalg.norm(np.diff(self.p_m, axis=0), axis=-1)
+        return float(d[~(self.pen_down[:-1] & self.pen_down[1:])].sum())
+
+
+def pen_up_mask(points_m, model=None) -> np.ndarray:
+    """(..., 3) poses, frame torso -> (...,) True where the pose is pen-up (contract rule)."""
+    m = model if model is not None else _default_model()
+    y = np.asarray(points_m, dtype=float)[..., 1]
+    return y > m.board.top_y_m + 0.5 * m.board.pen_lift_m
+
+
+def plan(points_m, q_start=None, params: TimingParams = TimingParams(), arm: str = 'right',
+         model=None, sheet_tol_m: float = 0.002) -> Trajectory:
+    """Time a drawing path.
+
+    points_m: (N, 3) poses [m], frame torso, pen state from their height (pen_up_mask).
+    q_start: (3,) the arm's joints now [rad] (default: pose 'home'); the trajectory starts
+    there, visits every pose along straight lines and ends in pose 'home'.
+    Raises PlanError naming the first pose that cannot be drawn, ValueError for bad params.
+    """
+    m = model if model is not None else _default_model()
+    params.validate()
+    c = chain(arm, model)
+    pts = np.asarray(points_m, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f'points_m must have shape (N, 3), got {pts.shape}')
+    if pts.shape[0] == 0:
+        raise PlanError(0, (np.nan,) * 3, 'EMPTY', 'the path has no poses')
+    home = c.home_rad
+    q0 = home if q_start is None else np.asarray(q_start, dtype=float).reshape(3)
+
+    # -- 1. every input pose on its own: finite, not below the sheet, reachable ------------
+    bad_finite = ~np.isfinite(pts).all(axis=1)
+    if bad_finite.any():
+        i = int(np.flatnonzero(bad_finite)[0])
+        raise PlanError(i, pts[i], IkReason.NOT_FINITE.name)
+    below = pts[:, 1] < m.board.top_y_m - sheet_tol_m
+    if below.any():
+        i = int(np.flatnonzero(below)[0])
+        raise PlanError(i, pts[i], 'BELOW_SHEET',
+                        f'sheet at y = {m.board.top_y_m:.4f} m, tolerance {sheet_tol_m} m')
+    r = ik(pts, arm, model=model)
+    if not r.all_ok:
+        i, reason = r.first_failure()
+        raise PlanError(i, pts[i], reason.name)
+
+    # -- 2. the legs: start -> poses -> home, densified ------------------------------------
+    p_start, p_home = fk(q0, arm, model), fk(home, arm, model)
+    nodes = np.vstack([p_start, pts, p_home])                 # (N + 2, 3)
+    node_up = np.concatenate([[True], pen_up_mask(pts, m), [True]])
+    node_leg = np.arange(-1, pts.shape[0] + 1)                # leg index of each start node
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(nodes, axis=0), axis=1) > 1e-12])
+    keep[-1] = True
+    nodes, node_up, node_leg = nodes[keep], node_up[keep], node_leg[keep]
+    if nodes.shape[0] < 2:                                    # start = home, no motion
+        return Trajectory(joint_names=c.joint_names, t_s=np.zeros(1), q_rad=q0[None].copy(),
+                          qd_rad_s=np.zeros((1, 3)), p_m=nodes[:1].copy(),
+                          pen_down=np.zeros(1, bool), leg=np.full(1, -1))
+    seg = np.diff(nodes, axis=0)
+    seg_len = np.linalg.norm(seg, axis=1)
+    drawing = ~node_up[:-1] & ~node_up[1:]
+    step = np.where(drawing, params.max_step_m, params.travel_step_m)
+    n_sub = np.maximum(np.ceil(seg_len / step - 1e-9).astype(np.int64), 1)
+    seg_of = np.repeat(np.arange(seg.shape[0]), n_sub)
+    first = np.concatenate([[0], np.cumsum(n_sub)[:-1]])
+    frac = (np.arange(seg_of.shape[0]) - first[seg_of]) / n_sub[seg_of]
+    samples = nodes[seg_of] + frac[:, None] * seg[seg_of]
+    samples = np.vstack([samples, nodes[-1]])
+    is_node = np.concatenate([frac == 0.0, [True]])
+    sample_seg = np.concatenate([seg_of, [seg.shape[0] - 1]])
+    leg = node_leg[sample_seg]
+    pen_down = np.concatenate([drawing[seg_of], [False]])
+    # a sample on the sheet is pen-down if it lies on a drawing leg or is a sheet node
+    node_idx = np.concatenate([first, [seg_of.shape[0]]])
+    pen_down[node_idx] = ~node_up
+
+    # -- 3. IK along the path, one continuous branch -----------------------------------------
+    q = _continuous_ik(samples, q0, arm, model, leg)
+    q[0], q[-1] = q0, home
+    jumps = np.abs(np.diff(q, axis=0)).max(axis=1)
+    if (jumps > params.max_joint_step_rad).any():
+        k = int(np.flatnonzero(jumps > params.max_joint_step_rad)[0])
+        raise PlanError(leg[k], samples[k + 1], 'DISCONTINUOUS',
+                        f'joint step {jumps[k]:.3f} rad between samples: the IK branch '
+                        'changes on this leg')
+
+    # -- 4. speed caps per interval ------------------------------------------------------------
+    ds = np.linalg.norm(np.diff(samples, axis=0), axis=1)
+    dq = np.abs(np.diff(q, axis=0))
+    qd_max = params.speed_fraction * m.max_speeds_rad_s(list(c.joint_names))
+    interval_drawing = pen_down[:-1] & pen_down[1:]
+    cap = np.where(interval_drawing, params.pen_speed_m_s, params.travel_speed_m_s)
+    joint_cap = np.where(dq > 0, qd_max * ds[:, None] / np.where(dq > 0, dq, 1.0), np.inf)
+    cap = np.minimum(cap, joint_cap.min(axis=1)) * (1.0 - 1e-12)   # rounding stays under
+
+    # -- 5. corner speeds and the trapezoidal profile ----------------------------------------
+    v_node = np.full(samples.shape[0], np.inf)
+    v_node[1:] = cap
+    v_node[:-1] = np.minimum(v_node[:-1], cap)
+    v_node[0] = v_node[-1] = 0.0
+    v_node[1:-1] = np.minimum(v_node[1:-1], _corner_speed(samples, is_node, params))
+    change = np.flatnonzero(pen_down[1:] != pen_down[:-1])
+    v_node[change + pen_down[change + 1]] = 0.0       # rest where the pen meets the sheet
+    v = _accel_passes(v_node, ds, params.accel_m_s2)
+    dt = 2.0 * ds / np.maximum(v[:-1] + v[1:], 1e-12)
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+
+    # joint velocity at each sample: mean of the neighbouring dq/ds times the path speed
+    dq_ds = np.diff(q, axis=0) / ds[:, None]
+    grad = np.empty_like(q)
+    grad[0], grad[-1] = dq_ds[0], dq_ds[-1]
+    grad[1:-1] = 0.5 * (dq_ds[:-1] + dq_ds[1:])
+    qd = grad * v[:, None]
+
+    return Trajectory(joint_names=c.joint_names, t_s=t, q_rad=q, qd_rad_s=qd, p_m=samples,
+                      pen_down=pen_down, leg=leg)
+
+
+def _continuous_ik(samples, q0, arm, model, leg):
+    """(K, 3) points -> (K, 3) joints on one branch while it stays valid (PlanError if none)."""
+    r = ik(samples, arm, q_prev=q0, model=model)
+    if not r.all_ok:
+        i, reason = r.first_failure()
+        raise PlanError(leg[i], samples[i], reason.name, 'between two reachable poses')
+    sols, valid = r.solutions, r.solutions_ok
+    n = samples.shape[0]
+    q = np.empty((n, 3))
+    b = int(r.branch[0])
+    i = 0
+    while i < n:
+        bad = np.flatnonzero(~valid[i:, b])
+        j = n if bad.size == 0 else i + int(bad[0])
+        q[i:j] = sols[i:j, b]
+        if j == n:
+            break
+        prev = q[j - 1] if j > 0 else q0
+        d = np.where(valid[j], np.linalg.norm(sols[j] - prev, axis=1), np.inf)
+        b = int(np.argmin(d))
+        i = j
+    return q
+
+
+def _corner_speed(samples, is_node, params) -> np.ndarray:
+    """(K,) samples -> (K - 2,) speed limit at the interior samples (inf off corners)."""
+    d = np.diff(samples, axis=0)
+    u = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-15)
+    cos_theta = -np.einsum('ij,ij->i', u[:-1], u[1:])        # 180 deg = straight on
+    sin_half = np.sqrt(np.clip(0.5 * (1.0 - cos_theta), 0.0, 1.0))
+    radius = params.junction_deviation_m * sin_half / np.maximum(1.0 - sin_half, 1e-12)
+    v = np.sqrt(params.accel_m_s2 * radius)
+    return np.where(is_node[1:-1], v, np.inf)
+
+
+def _accel_passes(v_cap, ds, accel) -> np.ndarray:
+    """Largest speeds <= v_cap with |dv^2/ds| <= 2 accel (forward, then backward pass)."""
+    v = v_cap.tolist()
+    two_a_ds = (2.0 * accel * ds).tolist()
+    n = len(v)
+    for i in range(1, n):
+        lim = math.sqrt(v[i - 1] * v[i - 1] + two_a_ds[i - 1])
+        if v[i] > lim:
+            v[i] = lim
+    for i in range(n - 2, -1, -1):
+        lim = math.sqrt(v[i + 1] * v[i + 1] + two_a_ds[i])
+        if v[i] > lim:
+            v[i] = lim
+    return np.array(v)

@@ -1,0 +1,230 @@
+"""ik_node in-process (topics, rejection, diagnostics, parameters) and as a process (SIGINT)."""
+import signal
+import subprocess
+import sys
+import time
+
+from betty_kinematics.ik_node import STATUS_NAME
+from betty_kinematics.ik_node import IkNode
+from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from rclpy.qos import ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from betty_description import default
+import betty_kinematics as bk
+from betty_kinematics import workspace
+
+M = default()
+LIFT = M.board.pen_lift_m
+
+
+@pytest.fixture(scope='module')
+def ros():
+    rclpy.init()
+    yield
+    rclpy.shutdown()
+
+
+class Rig:
+    """The node under test and a probe node that feeds and records its topics."""
+
+    def __init__(self, **params):
+        self.node = IkNode(parameter_overrides=[Parameter(k, value=v)
+                                                for k, v in params.items()])
+        self.probe = rclpy.create_node('ik_probe')
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.trajs, self.diags = [], []
+        self.probe.create_subscription(JointTrajectory, '/betty/joint_trajectory',
+                                       self.trajs.append, reliable)
+        self.probe.create_subscription(DiagnosticArray, '/diagnostics', self.diags.append, 10)
+        self.path_pub = self.probe.create_publisher(Path, '/betty/drawing_path', reliable)
+        self.js_pub = self.probe.create_publisher(JointState, '/joint_states', 10)
+        self.ex = SingleThreadedExecutor()
+        self.ex.add_node(self.node)
+        self.ex.add_node(self.probe)
+        assert self.spin_until(lambda: self.path_pub.get_subscription_count() > 0)
+
+    def spin_until(self, cond, timeout_s=5.0):
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if cond():
+                return True
+            self.ex.spin_once(timeout_sec=0.02)
+        return cond()
+
+    def spin_for(self, duration_s):
+        deadline = time.monotonic() + duration_s
+        while time.monotonic() < deadline:
+            self.ex.spin_once(timeout_sec=0.02)
+
+    def statuses(self):
+        return [s for arr in self.diags for s in arr.status if s.name == STATUS_NAME]
+
+    def close(self):
+        self.ex.shutdown()
+        self.node.destroy_node()
+        self.probe.destroy_node()
+
+
+@pytest.fixture
+def rig(ros):
+    r = Rig(start_from_joint_states=False)
+    yield r
+    r.close()
+
+
+def path_msg(points, frame='torso'):
+    msg = Path()
+    msg.header.frame_id = frame
+    for x, y, z in points:
+        ps = PoseStamped()
+        ps.header.frame_id = frame
+        ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = float(x), float(y), \
+            float(z)
+        ps.pose.orientation.w = 1.0
+        msg.poses.append(ps)
+    return msg
+
+
+def square_stroke():
+    xz = np.array([[0.04, 0.04], [0.10, 0.04], [0.10, 0.10], [0.04, 0.10], [0.04, 0.04]])
+    sheet = workspace.area_to_torso(xz[:, 0], xz[:, 1])
+    return np.vstack([sheet[0] + [0, LIFT, 0], sheet, sheet[-1] + [0, LIFT, 0]])
+
+
+def times_s(msg):
+    return np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec
+                     for p in msg.points])
+
+
+def test_path_becomes_a_timed_trajectory_of_the_right_arm(rig):
+    path = square_stroke()
+    rig.path_pub.publish(path_msg(path))
+    assert rig.spin_until(lambda: rig.trajs)
+    msg = rig.trajs[0]
+    assert list(msg.joint_names) == M.arm_joint_names('right')
+    q = np.array([p.positions for p in msg.points])
+    qd = np.array([p.velocities for p in msg.points])
+    t = times_s(msg)
+    assert q.shape[1] == 3 and qd.shape == q.shape and len(q) > len(path)
+    assert t[0] == 0.0 and (np.diff(t) > 0).all()
+    np.testing.assert_allclose(q[0], bk.chain().home_rad, atol=1e-12)
+    np.testing.assert_allclose(q[-1], bk.chain().home_rad, atol=1e-12)
+    tips = bk.fk(q)
+    for pose in path:      # every pose of the path is visited
+        assert np.linalg.norm(tips - pose, axis=1).min() < 1e-9
+    dq_dt = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
+    assert (dq_dt <= 0.8 * M.max_speeds_rad_s(msg.joint_names) * (1 + 1e-6)).all()
+    assert rig.spin_until(lambda: rig.statuses())
+    assert rig.statuses()[-1].level == DiagnosticStatus.OK
+
+
+@pytest.mark.parametrize('bad, reason', [((0.6, -0.2, 0.2), 'TOO_FAR'),
+                                          ((np.nan, -0.29, 0.2), 'NOT_FINITE'),
+                                          ((0.12, -0.35, 0.22), 'BELOW_SHEET')])
+def test_unreachable_pose_rejects_the_whole_path(rig, bad, reason):
+    path = square_stroke()
+    path[4] = bad
+    rig.path_pub.publish(path_msg(path))
+    assert rig.spin_until(lambda: rig.statuses())
+    status = rig.statuses()[-1]
+    assert status.level == DiagnosticStatus.ERROR
+    values = {kv.key: kv.value for kv in status.values}
+    assert values['index'] == '4' and values['reason'] == reason
+    if reason != 'NOT_FINITE':
+        assert float(values['x_m']) == pytest.approx(bad[0], abs=1e-6)
+        assert float(values['z_m']) == pytest.approx(bad[2], abs=1e-6)
+    assert 'pose 4' in status.message
+    rig.spin_for(0.3)
+    assert rig.trajs == []                 # nothing published for a rejected path
+    # the node keeps running: the next good path goes through
+    rig.path_pub.publish(path_msg(square_stroke()))
+    assert rig.spin_until(lambda: rig.trajs)
+
+
+def test_wrong_frame_and_empty_path_are_rejected(rig):
+    rig.path_pub.publish(path_msg(square_stroke(), frame='camera'))
+    assert rig.spin_until(lambda: rig.statuses())
+    assert rig.statuses()[-1].level == DiagnosticStatus.ERROR
+    rig.path_pub.publish(path_msg([]))
+    assert rig.spin_until(lambda: len(rig.statuses()) >= 2)
+    assert rig.statuses()[-1].level == DiagnosticStatus.ERROR
+    rig.spin_for(0.2)
+    assert rig.trajs == []
+
+
+def test_parameters_are_validated_and_used(rig):
+    node = rig.node
+    for name, value in (('pen_speed_m_s', -0.01), ('pen_speed_m_s', 0.0),
+                        ('speed_fraction', 1.5), ('max_step_m', float('nan')),
+                        ('pen_speed_m_s', 3.0)):
+        result = node.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful and name in result.reason
+    assert node.get_parameter('pen_speed_m_s').value == pytest.approx(0.05)
+    assert node.set_parameters([Parameter('pen_speed_m_s', value=0.02)])[0].successful
+    path = square_stroke()
+    rig.path_pub.publish(path_msg(path))
+    assert rig.spin_until(lambda: rig.trajs)
+    msg = rig.trajs[-1]
+    q = np.array([p.positions for p in msg.points])
+    tips, t = bk.fk(q), times_s(msg)
+    on_sheet = np.abs(tips[:, 1] - M.board.top_y_m) < 1e-9
+    both = on_sheet[:-1] & on_sheet[1:]
+    speed = np.linalg.norm(np.diff(tips, axis=0), axis=1) / np.diff(t)
+    assert speed[both].max() <= 0.02 * (1 + 1e-6)
+    assert speed[both].max() > 0.015
+
+
+def test_bad_parameter_at_start_is_refused(ros):
+    with pytest.raises(ValueError, match='speed_fraction'):
+        IkNode(parameter_overrides=[Parameter('speed_fraction', value=0.0)])
+
+
+def test_start_pose_comes_from_joint_states(ros):
+    r = Rig(start_from_joint_states=True)
+    try:
+        q_now = np.array([-1.3, 0.2, -1.2])
+        js = JointState()
+        js.name = M.joint_names
+        full = M.pose('home')
+        full[[M.joint_names.index(n) for n in M.arm_joint_names('right')]] = q_now
+        js.position = full.tolist()
+        r.js_pub.publish(js)
+        r.spin_until(lambda: r.node._q_now is not None, 2.0)
+        r.path_pub.publish(path_msg(square_stroke()))
+        assert r.spin_until(lambda: r.trajs)
+        np.testing.assert_allclose(r.trajs[0].points[0].positions, q_now, atol=1e-12)
+    finally:
+        r.close()
+
+
+def test_process_exits_zero_on_sigint(tmp_path):
+    log = tmp_path / 'ik_node.log'
+    with open(log, 'w') as out:
+        proc = subprocess.Popen([sys.executable, '-m', 'betty_kinematics.ik_node'],
+                                stdout=out, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and 'ready' not in log.read_text():
+            assert proc.poll() is None, log.read_text()
+            time.sleep(0.05)
+        assert 'ready' in log.read_text(), log.read_text()
+        proc.send_signal(signal.SIGINT)
+        t0 = time.monotonic()
+        rc = proc.wait(timeout=5.0)
+        assert rc == 0, log.read_text()
+        assert time.monotonic() - t0 < 5.0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

@@ -219,9 +219,7 @@ static void pty_service(void)
 		if (!client)
 			H.pc_out.tail = H.pc_out.head; /* nobody listens: the bytes are gone */
 	}
-	if (!client)
-		return;
-	if (p.revents & POLLIN) {
+	if (p.revents & POLLIN) { /* also after a hang-up: what the client wrote still counts */
 		uint8_t buf[512];
 		uint32_t room = RING_SIZE - ring_count(&H.pc_in);
 		size_t want = room < sizeof(buf) ? room : sizeof(buf);
@@ -231,6 +229,8 @@ static void pty_service(void)
 		/* n < 0 with EIO: the client went away between poll and read; seen next time */
 		pc_wire_kick();
 	}
+	if (!client)
+		return;
 	while (ring_count(&H.pc_out)) {
 		uint8_t buf[512];
 		uint32_t n = ring_count(&H.pc_out);

@@ -262,15 +262,18 @@ def _check(name, value):
 
 
 def main(args=None):
+    # rclpy.init() of this rclpy returns no context manager: init and try_shutdown by hand
+    rclpy.init(args=args)
+    node = None
     try:
-        with rclpy.init(args=args):
-            node = BridgeNode()
-            try:
-                rclpy.spin(node)
-            finally:
-                node.destroy_node()
+        node = BridgeNode()
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
 
 
 if __name__ == '__main__':

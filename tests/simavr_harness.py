@@ -117,7 +117,7 @@ class SimavrHarness:
                  pc_log=None, switch_log=None, switch_vector=None, args=(),
                  start_timeout_s=10.0):
         self.elf = pathlib.Path(elf) if elf is not None else FIRMWARE_ELF
-        self.argv = [str(HARNESS)]
+        self.argv = [str(HARNESS), '--exit-on-stdin-eof']
         if not realtime:
             self.argv.append('--fast')
         if time_limit_s is not None:

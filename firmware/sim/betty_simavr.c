@@ -86,6 +86,7 @@ static struct {
 	double time_limit_s;          /* 0 = none */
 	int realtime;
 	int quiet;
+	int exit_on_stdin_eof;
 	/* simulation */
 	avr_t *avr;
 	avr_uart_t *uart0, *uart1;
@@ -473,7 +474,11 @@ static void stdin_service(void)
 		char c;
 		ssize_t n = read(0, &c, 1);
 		if (n <= 0) {
-			H.stdin_open = 0; /* EOF: keep running, take no more commands */
+			H.stdin_open = 0; /* EOF: take no more commands */
+			if (H.exit_on_stdin_eof && !H.stop) {
+				H.stop = 1; /* the controlling program is gone */
+				H.stop_reason = "stdin-eof";
+			}
 			return;
 		}
 		if (c == '\n') {
@@ -581,6 +586,7 @@ static void usage(FILE *f)
 		"  --return-delay UNITS    Return Delay Time of every servo at power-up (250)\n"
 		"  --servo-silent ID       servo ID never answers (repeatable)\n"
 		"  --servo-error ID:BITS   servo ID reports these error bits (repeatable)\n"
+		"  --exit-on-stdin-eof     stop when stdin closes (the controlling program ended)\n"
 		"  --quiet                 no status messages on stderr\n"
 		"stdout: 'PTY <path>', 'READY ...', STATE blocks, 'EXIT ...'. stdin commands:\n"
 		"  state | flush | cycle | quit | silent ID 0|1 | error ID BITS\n"
@@ -609,7 +615,7 @@ static double parse_double(const char *s, const char *what, double lo)
 static void parse_args(int argc, char **argv)
 {
 	enum { O_BUS = 1000, O_PC, O_SWV, O_SWL, O_TIME, O_FAST, O_GRAV, O_ERRU, O_RDT,
-	       O_SILENT, O_SERR, O_QUIET, O_HELP };
+	       O_SILENT, O_SERR, O_QUIET, O_EOF, O_HELP };
 	static const struct option opts[] = {
 		{"bus-log", required_argument, 0, O_BUS},
 		{"pc-log", required_argument, 0, O_PC},
@@ -623,6 +629,7 @@ static void parse_args(int argc, char **argv)
 		{"servo-silent", required_argument, 0, O_SILENT},
 		{"servo-error", required_argument, 0, O_SERR},
 		{"quiet", no_argument, 0, O_QUIET},
+		{"exit-on-stdin-eof", no_argument, 0, O_EOF},
 		{"help", no_argument, 0, O_HELP},
 		{0, 0, 0, 0},
 	};
@@ -666,6 +673,7 @@ static void parse_args(int argc, char **argv)
 			break;
 		}
 		case O_QUIET: H.quiet = 1; break;
+		case O_EOF: H.exit_on_stdin_eof = 1; break;
 		case O_HELP:
 		case 'h': usage(stdout); exit(0);
 		default: usage(stderr); exit(2);

@@ -33,6 +33,7 @@ import time
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / 'tests'))
 sys.path.insert(0, str(REPO / 'firmware' / 'tools'))
+from serial import SerialException  # noqa: E402
 import simavr_harness  # noqa: E402
 
 from betty_bridge import protocol  # noqa: E402
@@ -71,7 +72,14 @@ def timer_vectors_in(elf: pathlib.Path) -> list:
     if not nm:
         return []
     out = subprocess.run([nm, str(elf)], capture_output=True, text=True, check=True).stdout
-    found = {int(m.group(1)) for m in re.finditer(r'\b__vector_(\d+)\b', out)}
+    symbols = {}
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) == 3:
+            symbols[parts[2]] = parts[0]
+    unused = symbols.get('__bad_interrupt')   # avr-libc aliases every unused vector to it
+    found = {int(m.group(1)) for name, addr in symbols.items()
+             if (m := re.fullmatch(r'__vector_(\d+)', name)) and addr != unused}
     return sorted(found & set(TIMER_VECTORS))
 
 
@@ -129,8 +137,11 @@ def run_fixed_rate(elf, rate_hz, seconds, vector, workdir: pathlib.Path) -> dict
         port.write(protocol.encode_kernel(protocol.KERNEL_MODE_FIXED, rate_hz))
         k = 0
         while sim.alive:
-            port.read(4096)  # drain: the reports are decoded from the PC log
-            port.write(protocol.encode_sync_write_full(positions[k % 2], 300))
+            try:
+                port.read(4096)  # drain: the reports are decoded from the PC log
+                port.write(protocol.encode_sync_write_full(positions[k % 2], 300))
+            except (OSError, SerialException):
+                break            # the harness reached its time limit and closed the pty
             k += 1
             time.sleep(0.05)
     sim.wait(30)
@@ -198,7 +209,10 @@ def run_settling(elf, seconds, workdir: pathlib.Path) -> dict:
     sim.start()
     with sim.serial(timeout=0.05) as port:
         while sim.alive:
-            port.read(4096)
+            try:
+                port.read(4096)
+            except (OSError, SerialException):
+                break
     sim.wait(30)
     _, to_pc = decode_pc_log(simavr_harness.read_pc_log(pc_log))
     reports = [(c0, f) for c0, _, f in to_pc if isinstance(f, protocol.TorqueReport)]

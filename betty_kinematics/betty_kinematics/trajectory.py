@@ -80,7 +80,9 @@ class Trajectory:
     t_s: (K,) time from start [s], strictly increasing from 0.
     q_rad: (K, 3) joint positions, DH order (joint_names). qd_rad_s: (K, 3) joint velocities.
     p_m: (K, 3) pen-tip positions, frame torso. pen_down: (K,) bool, sample on the sheet.
-    leg: (K,) int, input pose each sample's leg starts from (-1 approach, n-1 return).
+    speed_m_s: (K,) pen-tip speed along the path at each sample (constant acceleration
+    between samples). leg: (K,) int, input pose each sample's leg starts from (-1 approach
+    from the start pose, N - 1 return to home).
     """
     joint_names: tuple
     t_s: np.ndarray
@@ -88,6 +90,7 @@ class Trajectory:
     qd_rad_s: np.ndarray
     p_m: np.ndarray
     pen_down: np.ndarray
+    speed_m_s: np.ndarray
     leg: np.ndarray
 
     @property
@@ -155,18 +158,20 @@ def plan(points_m, q_start=None, params: TimingParams = TimingParams(), arm: str
     nodes = np.vstack([p_start, pts, p_home])                 # (N + 2, 3)
     node_up = np.concatenate([[True], pen_up_mask(pts, m), [True]])
     node_leg = np.arange(-1, pts.shape[0] + 1)                # leg index of each start node
-    keep = np.concatenate([[True], np.linalg.norm(np.diff(nodes, axis=0), axis=1) > 1e-12])
-    keep[-1] = True
+    # of two coincident nodes keep the later one (the pose, not the start it is already at)
+    keep = np.concatenate([np.linalg.norm(np.diff(nodes, axis=0), axis=1) > 1e-12, [True]])
     nodes, node_up, node_leg = nodes[keep], node_up[keep], node_leg[keep]
     if nodes.shape[0] < 2:                                    # start = home, no motion
         return Trajectory(joint_names=c.joint_names, t_s=np.zeros(1), q_rad=q0[None].copy(),
                           qd_rad_s=np.zeros((1, 3)), p_m=nodes[:1].copy(),
-                          pen_down=np.zeros(1, bool), leg=np.full(1, -1))
+                          pen_down=np.zeros(1, bool), speed_m_s=np.zeros(1),
+                          leg=np.full(1, -1))
     seg = np.diff(nodes, axis=0)
     seg_len = np.linalg.norm(seg, axis=1)
     drawing = ~node_up[:-1] & ~node_up[1:]
     step = np.where(drawing, params.max_step_m, params.travel_step_m)
-    n_sub = np.maximum(np.ceil(seg_len / step - 1e-9).astype(np.int64), 1)
+    # >= 2 samples per leg: every interval then has at most one end at rest (a node)
+    n_sub = np.maximum(np.ceil(seg_len / step - 1e-9).astype(np.int64), 2)
     seg_of = np.repeat(np.arange(seg.shape[0]), n_sub)
     first = np.concatenate([[0], np.cumsum(n_sub)[:-1]])
     frac = (np.arange(seg_of.shape[0]) - first[seg_of]) / n_sub[seg_of]
@@ -197,7 +202,8 @@ def plan(points_m, q_start=None, params: TimingParams = TimingParams(), arm: str
     interval_drawing = pen_down[:-1] & pen_down[1:]
     cap = np.where(interval_drawing, params.pen_speed_m_s, params.travel_speed_m_s)
     joint_cap = np.where(dq > 0, qd_max * ds[:, None] / np.where(dq > 0, dq, 1.0), np.inf)
-    cap = np.minimum(cap, joint_cap.min(axis=1)) * (1.0 - 1e-12)   # rounding stays under
+    # 1 ppm under the caps: stamps rounded to whole nanoseconds still keep every limit
+    cap = np.minimum(cap, joint_cap.min(axis=1)) * (1.0 - 1e-6)
 
     # -- 5. corner speeds and the trapezoidal profile ----------------------------------------
     v_node = np.full(samples.shape[0], np.inf)
@@ -219,7 +225,7 @@ def plan(points_m, q_start=None, params: TimingParams = TimingParams(), arm: str
     qd = grad * v[:, None]
 
     return Trajectory(joint_names=c.joint_names, t_s=t, q_rad=q, qd_rad_s=qd, p_m=samples,
-                      pen_down=pen_down, leg=leg)
+                      pen_down=pen_down, speed_m_s=v, leg=leg)
 
 
 def _continuous_ik(samples, q0, arm, model, leg):

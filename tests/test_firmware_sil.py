@@ -241,3 +241,22 @@ def test_out_of_limit_goals_are_clamped_to_betty_yaml(board, form):
         # (paper8 tops out at 1016: a limit above it is not reached, but never passed)
         if pick == 0 or form == 'full10':
             assert held == [lim[pick] for lim in limits]
+
+
+def test_silent_servo_and_servo_error_bits_reach_the_pc(tmp_path):
+    """A servo that never answers and one that reports overheating (PROTOCOL.md STATUS)."""
+    overheating = 0x04
+    with simavr_harness.SimavrHarness(
+            realtime=False, args=('--servo-silent', '3', '--servo-error', f'6:{overheating}')
+    ) as sim:
+        link = Link(sim)
+        try:
+            report = link.wait_frames(protocol.TorqueReport, 3)[-1]
+            status = link.wait_frames(protocol.Status, 2)[-1]
+        finally:
+            link.close()
+        assert sim.alive
+    assert report.positions[2] == 0 and report.loads[2] == 0      # servo 3: no answer
+    assert report.positions[5] == 512                                # servo 6 still read
+    assert status.timeout_mask == 1 << 2
+    assert status.dxl_error_bits & overheating

@@ -1,42 +1,167 @@
-"""face_edge_node: face detection and edges for the drawing
+"""face_edge_node: face detection and edges for the drawing (paper §4.5).
 
-Thin ROS adapter; the maths lives in modules that never import rclpy.
+Subscribes /camera/image_raw (stream: a face in `consecutive_detections` checks taken at
+least `detection_interval_s` apart triggers one drawing) and /betty/face_image (one image
+with a face triggers one drawing), both SensorData QoS. Publishes the edges of the largest
+face, cropped with `margin`, on /betty/face_edges (mono8, SensorData QoS), and its status on
+/diagnostics (an event at once, and a summary every second).
+A photo with no face publishes nothing downstream: it logs "no face found" and reports WARN.
+A malformed image message is rejected (ERROR on /diagnostics) and the node keeps running.
+Thin ROS adapter; the maths lives in face, edges, gate and image_msg.
 """
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
-from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import Image
+
+from betty_vision import diagnostics
+from betty_vision import edges
+from betty_vision import face
+from betty_vision import gate
+from betty_vision import image_msg
+from betty_vision import middleware
+from betty_vision import params
+
+DIAG_NAME = 'face_edge_node'
 
 
 class FaceEdgeNode(Node):
 
     def __init__(self):
         super().__init__('face_edge_node')
+        for name, default in params.FACE_EDGE_DEFAULTS.items():
+            self.declare_parameter(name, default)
+        self.settings = params.face_edge_configs(self._param_values())
+        self.gate = gate.StreamGate(self.settings.consecutive, self.settings.interval_s)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
 
-        self.declare_parameter('margin', 0.25)
-        self.declare_parameter('consecutive_detections', 3)
-        self.declare_parameter('detection_interval_s', 1.0)
-
-        self.edges_pub = self.create_publisher(Image, '/betty/face_edges', qos_profile_sensor_data)
+        self.counts = {'stream_frames': 0, 'stream_checks': 0, 'face_images': 0,
+                       'faces_found': 0, 'no_face': 0, 'rejected': 0, 'published': 0}
+        self.last_status = (diagnostics.OK, 'waiting for images', {})
+        self.edges_pub = self.create_publisher(Image, '/betty/face_edges',
+                                               qos_profile_sensor_data)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Image, '/camera/image_raw', lambda m: None, qos_profile_sensor_data)
-        self.create_subscription(Image, '/betty/face_image', lambda m: None, qos_profile_sensor_data)
-        self.get_logger().warn('face_edge_node cannot yet: detect faces or compute edges (vision not built yet)')
+        self.create_subscription(Image, '/camera/image_raw', self._on_stream,
+                                 qos_profile_sensor_data)
+        self.create_subscription(Image, '/betty/face_image', self._on_face_image,
+                                 qos_profile_sensor_data)
+        self.create_timer(1.0, self._publish_summary)
+
+    # -- parameters -------------------------------------------------------------------------
+    def _param_values(self, overrides=()) -> dict:
+        values = {name: self.get_parameter(name).value for name in params.FACE_EDGE_DEFAULTS}
+        for p in overrides:
+            values[p.name] = p.value
+        return values
+
+    def _validate_parameters(self, changed):
+        try:
+            params.face_edge_configs(self._param_values(changed))
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, changed):
+        self.settings = params.face_edge_configs(self._param_values())
+        self.gate = gate.StreamGate(self.settings.consecutive, self.settings.interval_s)
+
+    # -- images -------------------------------------------------------------------------------
+    def _decode(self, msg, topic):
+        try:
+            return image_msg.to_gray8(msg)
+        except image_msg.ImageMessageError as exc:
+            self.counts['rejected'] += 1
+            text = f'rejected image on {topic}: {exc}'
+            self.get_logger().error(text)
+            self._report(diagnostics.ERROR, text, {'topic': topic})
+            return None
+
+    def _detect(self, gray):
+        if self.settings.detector == 'paper':
+            return face.detect_paper(gray)
+        return face.detect(gray, self.settings.detector_config)
+
+    def _on_stream(self, msg):
+        self.counts['stream_frames'] += 1
+        now_s = self.get_clock().now().nanoseconds * 1e-9
+        if not self.gate.due(now_s):
+            return
+        gray = self._decode(msg, '/camera/image_raw')
+        if gray is None:
+            return
+        self.counts['stream_checks'] += 1
+        boxes = self._detect(gray)
+        triggered = self.gate.update(now_s, bool(boxes))
+        if boxes:
+            self.counts['faces_found'] += 1
+        if triggered:
+            self._publish_edges(msg, gray, boxes, '/camera/image_raw')
+
+    def _on_face_image(self, msg):
+        self.counts['face_images'] += 1
+        gray = self._decode(msg, '/betty/face_image')
+        if gray is None:
+            return
+        boxes = self._detect(gray)
+        if not boxes:
+            self.counts['no_face'] += 1
+            text = (f'no face found in the {gray.shape[1]}x{gray.shape[0]} image on '
+                    '/betty/face_image: nothing sent to the planner')
+            self.get_logger().warn(text)
+            self._report(diagnostics.WARN, text, {'topic': '/betty/face_image'})
+            return
+        self.counts['faces_found'] += 1
+        self._publish_edges(msg, gray, boxes, '/betty/face_image')
+
+    def _publish_edges(self, msg, gray, boxes, topic):
+        t0 = time.perf_counter()
+        box = face.largest(boxes)
+        edge_image = edges.face_edges(gray, box, self.settings.margin,
+                                      self.settings.edge_config)
+        out = image_msg.fill_message(Image(), edge_image, 'mono8')
+        out.header = msg.header
+        self.edges_pub.publish(out)
+        self.counts['published'] += 1
+        text = (f'face {box} (x, y, w, h) in the image on {topic}: published '
+                f'{edge_image.shape[1]}x{edge_image.shape[0]} edges')
+        self.get_logger().info(text)
+        self._report(diagnostics.OK, text, {
+            'topic': topic, 'faces': len(boxes), 'edge_pixels': int((edge_image > 0).sum()),
+            'edges_time_s': f'{time.perf_counter() - t0:.4f}'})
+
+    # -- diagnostics ----------------------------------------------------------------------------
+    def _report(self, level, text, values):
+        self.last_status = (level, text, values)
+        self._publish_status(level, text, values)
+
+    def _publish_status(self, level, text, values):
+        status = diagnostics.status(f'{DIAG_NAME}: input', level, text,
+                                    {**values, **self.counts})
+        self.diag_pub.publish(diagnostics.array(self.get_clock().now().to_msg(), [status]))
+
+    def _publish_summary(self):
+        self._publish_status(*self.last_status)
 
 
 def main(args=None):
+    middleware.configure_large_images()
     rclpy.init(args=args)
-    node = FaceEdgeNode()
+    node = None
     try:
+        node = FaceEdgeNode()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
-
 
 if __name__ == '__main__':
     main()

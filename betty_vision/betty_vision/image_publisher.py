@@ -1,39 +1,101 @@
-"""image_publisher: publishes a file, a folder or a webcam as sensor_msgs/Image
+"""image_publisher: publishes a file, a folder or a webcam as sensor_msgs/Image (bgr8).
 
-Thin ROS adapter; the maths lives in modules that never import rclpy.
+Parameters: source ('' = the bundled face photo, a file, a folder, or a webcam index such
+as '0'), rate_hz, topic (default /camera/image_raw; /betty/face_image for one drawing),
+frame_id, once (publish a single image, as soon as a subscriber is matched, then keep
+running idle). A source that cannot be opened or read is logged and reported on
+/diagnostics (ERROR); the node keeps running. SensorData QoS.
+Thin ROS adapter; reading lives in image_source, conversion in image_msg.
 """
+from diagnostic_msgs.msg import DiagnosticArray
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
 
+from betty_vision import diagnostics
+from betty_vision import image_msg
+from betty_vision import image_source
+from betty_vision import middleware
+
+DIAG_NAME = 'image_publisher'
+
 
 class ImagePublisher(Node):
 
     def __init__(self):
         super().__init__('image_publisher')
-
         self.declare_parameter('source', '')
         self.declare_parameter('rate_hz', 1.0)
         self.declare_parameter('topic', '/camera/image_raw')
+        self.declare_parameter('frame_id', 'camera')
+        self.declare_parameter('once', False)
 
-        topic = self.get_parameter('topic').value
-        self.image_pub = self.create_publisher(Image, topic, qos_profile_sensor_data)
-        self.get_logger().warn('image_publisher cannot yet: read images (not built yet)')
+        rate_hz = self.get_parameter('rate_hz').value
+        if not rate_hz > 0:
+            self.get_logger().error(f'rate_hz must be > 0, got {rate_hz!r}: using 1.0')
+            rate_hz = 1.0
+        self.topic = self.get_parameter('topic').value
+        self.once = bool(self.get_parameter('once').value)
+        self.published = 0
+        self.image_pub = self.create_publisher(Image, self.topic, qos_profile_sensor_data)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        spec = self.get_parameter('source').value
+        try:
+            self.source = image_source.open_source(spec)
+            self.get_logger().info(f'publishing {self.source.kind} {spec or "(bundled face)"!r}'
+                                   f' on {self.topic} at {rate_hz} Hz'
+                                   f'{" (once)" if self.once else ""}')
+        except (image_source.SourceError, FileNotFoundError) as exc:
+            self.source = None
+            self._fail(f'cannot open source {spec!r}: {exc}')
+        self.timer = self.create_timer(1.0 / rate_hz, self._tick)
+
+    def _fail(self, text):
+        self.get_logger().error(text)
+        status = diagnostics.status(f'{DIAG_NAME}: source', diagnostics.ERROR, text,
+                                    {'topic': self.topic})
+        self.diag_pub.publish(diagnostics.array(self.get_clock().now().to_msg(), [status]))
+
+    def _tick(self):
+        if self.source is None or (self.once and self.published):
+            return
+        if self.once and self.image_pub.get_subscription_count() == 0:
+            return          # best-effort QoS: a single image needs a listener first
+        try:
+            name, bgr = self.source.read()
+        except image_source.SourceError as exc:
+            self._fail(str(exc))
+            return
+        msg = image_msg.fill_message(Image(), bgr, 'bgr8')
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = self.get_parameter('frame_id').value
+        self.image_pub.publish(msg)
+        self.published += 1
+        if self.once:
+            self.get_logger().info(f'published {name} ({bgr.shape[1]}x{bgr.shape[0]}) once '
+                                   f'on {self.topic}')
+
+    def destroy_node(self):
+        if self.source is not None:
+            self.source.close()
+        return super().destroy_node()
 
 
 def main(args=None):
+    middleware.configure_large_images()
     rclpy.init(args=args)
-    node = ImagePublisher()
+    node = None
     try:
+        node = ImagePublisher()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
-
 
 if __name__ == '__main__':
     main()

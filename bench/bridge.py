@@ -8,8 +8,10 @@ Measures, for both SYNC_WRITE forms (paper8: 14 bytes, full10: 25 bytes):
   rate is the Dynamixel SYNC_WRITEs the firmware puts on the bus per simulated second, read
   from the harness's bus log, and the frames bridge_node wrote per wall second. Anchor: the
   link's physical limit, bytes x 10 bits / 57 600 baud (2.43 ms, 411 frames/s for 14 bytes;
-  4.34 ms, 230 frames/s for 25) and the simavr limit, which times a byte as 11 bits
-  (191 us: 374 and 209 frames/s). Target: at least 90 % of the link limit.
+  4.34 ms, 230 frames/s for 25), and the simavr limit: simavr times a byte as 11 bits, at
+  the UBRR 16 the firmware sets (58 824 baud) 2 992 cycles = 187 us, measured here from the
+  harness's PC-link log (11 bits at exactly 57 600 baud would be 191 us). Target: at least
+  90 % of the link limit.
 * latency: /betty/joint_command published (wall clock) -> first byte of the bus SYNC_WRITE
   carrying the new goal (simulated cycles, mapped to the wall clock through the harness's
   `cycle` command; the mapping errs late, so latencies err high). Side by side, the same
@@ -48,20 +50,34 @@ from betty_description import default  # noqa: E402
 BAUD = 57600
 FRAME_BYTES = {'paper8': 14, 'full10': 25}
 BITS_NOMINAL = 10
-BITS_SIMAVR = 11
+BITS_SIMAVR_AT_57600 = 11        # the 191 us figure: 11 bits at exactly 57 600 baud
+SIMAVR_BYTE_CYCLES = 2992        # (UBRR 16 + 1) x 16 x 11: the harness's byte time
 F_CPU = simavr_harness.F_CPU_HZ
 M = default()
 PAN = M.joint_names.index('head_pan')
 
 
-def limits(proto):
+def limits(proto, simavr_byte_s):
+    """Frame time and frames/s of the nominal link, of 11 bits at 57 600, and of simavr."""
     n = FRAME_BYTES[proto]
     nominal_s = n * BITS_NOMINAL / BAUD
-    # simavr times a byte as 11 bits (191 us at 57 600 baud)
-    simavr_s = n * BITS_SIMAVR / BAUD
+    eleven_s = n * BITS_SIMAVR_AT_57600 / BAUD
+    simavr_s = n * simavr_byte_s
     return {'frame_bytes': n, 'nominal_frame_ms': nominal_s * 1e3,
-            'nominal_limit_hz': 1.0 / nominal_s, 'simavr_frame_ms': simavr_s * 1e3,
+            'nominal_limit_hz': 1.0 / nominal_s,
+            'eleven_bit_frame_ms': eleven_s * 1e3, 'eleven_bit_limit_hz': 1.0 / eleven_s,
+            'simavr_byte_us': simavr_byte_s * 1e6, 'simavr_frame_ms': simavr_s * 1e3,
             'simavr_limit_hz': 1.0 / simavr_s}
+
+
+def simavr_byte_s(pc_log):
+    """The harness's byte time on the PC link: the smallest gap between arriving bytes."""
+    arrivals = [c for c, d, _ in simavr_harness.read_pc_log(pc_log) if d == 'pc>fw']
+    gaps = np.diff(arrivals)
+    gaps = gaps[gaps > 0]
+    if not gaps.size:
+        return SIMAVR_BYTE_CYCLES / F_CPU
+    return float(np.min(gaps)) / F_CPU
 
 
 def bus_sync_writes(packets):
@@ -124,7 +140,9 @@ class Probe:
 
 
 def start_bridge(sim_port, tmp, name, **params):
-    p = {'port': sim_port, 'bits_per_byte': float(BITS_SIMAVR), 'diagnostics_period_s': 0.5}
+    # pace writes to the harness's byte time, as one would to a real adapter's
+    bits = SIMAVR_BYTE_CYCLES / F_CPU * BAUD
+    p = {'port': sim_port, 'bits_per_byte': bits, 'diagnostics_period_s': 0.5}
     p.update(params)
     proc = graph.NodeProcess('betty_bridge', 'bridge_node', params=p, log_dir=tmp / name)
     return proc.start()
@@ -136,7 +154,7 @@ def pan_goal(q_rad, proto):
     return protocol.quantize(proto, units.goal_positions(M, q))[PAN]
 
 
-def measure_rate(sim, probe, tmp, proto, duration_s, bus_log):
+def measure_rate(sim, probe, tmp, proto, duration_s, bus_log, pc_log):
     bridge = start_bridge(sim.port, tmp, f'rate_{proto}', protocol=proto, rate_hz=1000.0,
                           kernel_tick_hz=1000)
     try:
@@ -150,9 +168,12 @@ def measure_rate(sim, probe, tmp, proto, duration_s, bus_log):
         bridge.stop()
     writes = [c for c, _ in bus_sync_writes(simavr_harness.read_bus_log(bus_log)) if c0 <= c < c1]
     bus_hz = len(writes) / ((c1 - c0) / F_CPU)
-    lim = limits(proto)
+    pc_bytes = [c for c, d, _ in simavr_harness.read_pc_log(pc_log)
+                if d == 'pc>fw' and c0 <= c < c1]
+    lim = limits(proto, simavr_byte_s(pc_log))
     return {'protocol': proto, 'asked_hz': 1000.0, 'bus_sync_writes': len(writes),
             'sim_window_s': (c1 - c0) / F_CPU, 'achieved_bus_hz': bus_hz,
+            'pc_link_bytes_per_s': len(pc_bytes) / ((c1 - c0) / F_CPU),
             'pct_of_nominal_limit': 100.0 * bus_hz / lim['nominal_limit_hz'],
             'pct_of_simavr_limit': 100.0 * bus_hz / lim['simavr_limit_hz'], **lim}
 
@@ -251,10 +272,11 @@ def main(argv=None):
     with tempfile.TemporaryDirectory(prefix='bench_bridge_') as tmpdir:
         tmp = pathlib.Path(tmpdir)
         bus_log = tmp / 'bus.log'
+        pc_log = tmp / 'pc.log'
         rclpy.init()
         probe = Probe()
         try:
-            with simavr_harness.SimavrHarness(bus_log=bus_log) as sim:
+            with simavr_harness.SimavrHarness(bus_log=bus_log, pc_log=pc_log) as sim:
                 for proto in ('paper8', 'full10'):
                     lats.append(measure_direct_latency(sim, proto, args.duration_s, bus_log))
                     lats.append(measure_latency(sim, probe, tmp, proto, args.duration_s,
@@ -262,7 +284,8 @@ def main(argv=None):
                 lats.append(measure_latency(sim, probe, tmp, 'paper8', args.duration_s,
                                             bus_log, 0))
                 for proto in ('paper8', 'full10'):
-                    rates.append(measure_rate(sim, probe, tmp, proto, args.duration_s, bus_log))
+                    rates.append(measure_rate(sim, probe, tmp, proto, args.duration_s, bus_log,
+                                              pc_log))
                 state = sim.state()
         finally:
             probe.close()
@@ -270,13 +293,20 @@ def main(argv=None):
 
     print('\nSYNC_WRITE rate, bridge_node asked for 1000 Hz (firmware tick 1000 Hz)')
     print(f'{"protocol":8} {"bytes":>5} {"bus Hz":>8} {"nominal limit":>14} {"% nominal":>10} '
-          f'{"simavr limit":>13} {"% simavr":>9}')
+          f'{"11 bit limit":>13} {"simavr limit":>13} {"% simavr":>9}')
     for r in rates:
         print(f'{r["protocol"]:8} {r["frame_bytes"]:5d} {r["achieved_bus_hz"]:8.1f} '
               f'{r["nominal_limit_hz"]:14.1f} {r["pct_of_nominal_limit"]:9.1f}% '
+              f'{r["eleven_bit_limit_hz"]:13.1f} '
               f'{r["simavr_limit_hz"]:13.1f} {r["pct_of_simavr_limit"]:8.1f}%')
-    print('\ncommand -> bus latency [ms] (frame on the wire: paper8 2.43 nominal / 2.67 simavr,'
-          ' full10 4.34 / 4.77)')
+    if rates:
+        r = rates[0]
+        print(f'(byte time: nominal 173.6 us, 11 bits at 57600 {1e6 * 11 / BAUD:.1f} us, '
+              f'simavr measured {r["simavr_byte_us"]:.1f} us)')
+    wire = {p: limits(p, SIMAVR_BYTE_CYCLES / F_CPU) for p in FRAME_BYTES}
+    print('\ncommand -> bus latency [ms] (one frame on the wire: ' + ', '.join(
+        f'{p} {w["nominal_frame_ms"]:.2f} nominal / {w["simavr_frame_ms"]:.2f} simavr'
+        for p, w in wire.items()) + ')')
     print(f'{"protocol":8} {"tick":>15} {"n":>4} {"miss":>4} {"median":>7} {"p90":>7} '
           f'{"min":>6} {"max":>7}  path')
     for r in lats:

@@ -91,6 +91,9 @@ class Settings:
     command_speed_rad_s: float = 1.0
     init_timeout_s: float = 2.0
     jump_tolerance_rad: float = 0.02
+    settle_tolerance_rad: float = 0.03  # a joint within this of its goal has arrived
+    settle_timeout_s: float = 2.0       # 'done' at the latest this long after the last goal
+    settle_still_s: float = 0.25        # ... or once the joints stopped moving this long
 
 
 class BridgeCore:
@@ -109,7 +112,10 @@ class BridgeCore:
         self.speed_rad_s = self.settings.min_speed_rad_s
         self.trajectory: Optional[traj.Trajectory] = None
         self.traj_start_s = 0.0
-        self.traj_state = 'idle'          # idle waiting running done aborted cancelled
+        self.traj_state = 'idle'   # idle waiting running settling done aborted cancelled
+        self.settle_deadline_s = 0.0
+        self.settle_joints = ()
+        self.moved_at_s = 0.0             # last report in which a settling joint moved
         self.last_positions: Optional[np.ndarray] = None   # last frame's goals, servo units
 
         self.last_sample: Optional[JointSample] = None
@@ -150,7 +156,7 @@ class BridgeCore:
             self.disconnects += 1
         self.connected = False
         self.seeded_from = ''
-        if self.traj_state in ('running', 'waiting'):
+        if self.traj_state in ('running', 'waiting', 'settling'):
             self._sample_goal(now_s)
             self.trajectory = None
             self.traj_state = 'aborted'
@@ -207,6 +213,8 @@ class BridgeCore:
         effort = np.where(answered, effort,
                           prev.effort_nm if prev is not None else 0.0)
         sample = JointSample(now_s, q, velocity, effort, answered)
+        if self.traj_state == 'settling':
+            self._settle(sample, prev, now_s)
         self.last_sample = sample
         if self.connected and not self.seeded_from:
             lim = self.model.limits_rad()
@@ -215,6 +223,19 @@ class BridgeCore:
             self.seeded_from = 'torque report'
             self.speed_rad_s = self.settings.min_speed_rad_s
         return sample
+
+    def _settle(self, sample: JointSample, prev: Optional[JointSample], now_s: float) -> None:
+        """'settling' -> 'done' once the joints arrived, stopped moving, or time is up."""
+        j = list(self.settle_joints)
+        unit = self.model.dynamixel.position_unit_rad
+        if prev is not None and np.any(np.abs(sample.position_rad[j] - prev.position_rad[j])
+                                       > 1.5 * unit):
+            self.moved_at_s = now_s
+        arrived = np.all(np.abs(sample.position_rad[j] - self.goals_q[j])
+                         <= self.settings.settle_tolerance_rad)
+        still = now_s - self.moved_at_s >= self.settings.settle_still_s
+        if arrived or still or now_s >= self.settle_deadline_s:
+            self.traj_state = 'done'
 
     # -- commands -------------------------------------------------------------------------
     def _not_ready(self, what: str) -> Result:
@@ -287,7 +308,11 @@ class BridgeCore:
         need = float(np.max(np.abs(qd))) * self.settings.speed_margin
         self.speed_rad_s = self._cap_speed(max(need, self.settings.min_speed_rad_s))
         if t >= self.trajectory.duration_s:
-            self.traj_state = 'done'
+            # every goal is out: the servos still have to get there
+            self.traj_state = 'settling'
+            self.settle_joints = self.trajectory.joint_indices
+            self.settle_deadline_s = now_s + self.settings.settle_timeout_s
+            self.moved_at_s = now_s
             self.trajectory = None
 
     def tick(self, now_s: float) -> Optional[bytes]:
@@ -319,7 +344,11 @@ class BridgeCore:
 
     # -- /diagnostics -----------------------------------------------------------------------
     def trajectory_progress(self, now_s: float) -> dict:
-        """progress 0..1, done, eta_s: the keys the twin's `sim/trajectory` uses."""
+        """progress 0..1, done, eta_s: the keys the twin's `sim/trajectory` uses.
+
+        'done' is true once the last goal is out and the servos have settled (arrived within
+        settle_tolerance_rad, stopped moving, or settle_timeout_s passed).
+        """
         if self.trajectory is not None:
             self._sample_goal(now_s)
         if self.trajectory is not None:
@@ -328,6 +357,12 @@ class BridgeCore:
             progress = t / d if d > 0 else 1.0
             return {'progress': progress, 'done': False,
                     'eta_s': max(0.0, self.traj_start_s + d - now_s), 'state': self.traj_state}
+        if self.traj_state == 'settling':
+            if now_s >= self.settle_deadline_s:
+                self.traj_state = 'done'
+            else:
+                return {'progress': 1.0, 'done': False, 'state': 'settling',
+                        'eta_s': max(0.0, self.settle_deadline_s - now_s)}
         done = self.traj_state == 'done'
         return {'progress': 1.0 if done else 0.0, 'done': done, 'eta_s': 0.0,
                 'state': self.traj_state}

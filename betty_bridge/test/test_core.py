@@ -73,8 +73,34 @@ def test_trajectory_streams_interpolated_goals_and_finishes():
     assert prog['eta_s'] == pytest.approx(0.5)
     end = goals_of(c.tick(11.2))
     assert end[PAN] == units.goal_positions(M, np.where(np.arange(10) == PAN, 0.5, start))[PAN]
-    assert c.trajectory_progress(11.3) == {'progress': 1.0, 'done': True, 'eta_s': 0.0,
+    # every goal is out; 'done' waits for the servos to get there
+    prog = c.trajectory_progress(11.3)
+    assert prog['state'] == 'settling' and not prog['done'] and prog['progress'] == 1.0
+    c.on_frames([report(1, end)], 11.35)
+    assert c.trajectory_progress(11.4) == {'progress': 1.0, 'done': True, 'eta_s': 0.0,
                                            'state': 'done'}
+
+
+def test_settling_ends_when_the_servos_stop_or_time_is_up():
+    c = ready_core(settle_still_s=0.25, settle_timeout_s=2.0)
+    start = units.goal_positions(M, M.pose('home'))
+    c.on_trajectory(['head_pan'], [0.5], [[0.5]], [], now_s=0.0)
+    c.tick(0.6)
+    assert c.traj_state == 'settling'
+    lagging = start.copy()
+    lagging[PAN] += 50                          # short of the goal, e.g. held by a load
+    c.on_frames([report(1, lagging)], 0.7)
+    c.on_frames([report(2, lagging)], 0.8)
+    assert c.traj_state == 'settling'
+    c.on_frames([report(3, lagging)], 0.96)     # has not moved for 0.26 s
+    assert c.traj_state == 'done'
+    c.on_trajectory(['head_pan'], [0.5], [[0.0]], [], now_s=1.0)
+    c.tick(1.6)
+    for k in range(30):                          # keeps moving, never arrives
+        lagging[PAN] += 2
+        c.on_frames([report(4 + k, lagging)], 1.6 + 0.05 * k)
+    assert c.traj_state == 'settling'
+    assert c.trajectory_progress(3.7)['done']
 
 
 def test_moving_speed_follows_the_needed_joint_speed():

@@ -27,14 +27,13 @@ add_custom_command(
   VERBATIM)
 add_custom_target(betty_limits DEPENDS ${BETTY_GEN_DIR}/betty_limits.h)
 
-set(BETTY_CORE_SOURCES_ALL
+set(BETTY_CORE_SOURCES
   src/queue.c
   src/proto.c
   src/dxl.c
   src/pid.c
   src/kernel.c
   src/tasks.c)
-set(BETTY_CORE_SOURCES src/queue.c src/proto.c src/dxl.c src/pid.c)
 
 if(BETTY_AVR)
   include(port/atmega128/avr.cmake)

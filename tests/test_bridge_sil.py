@@ -214,21 +214,33 @@ def _drive_and_check(sim, relay, bridge, probe, bus_log):
     assert np.all(np.sign(np.diff(pan)) * np.sign(want[NAMES.index('head_pan')] - pan[0]) >= 0)
     assert np.all(np.abs(goals_on_bus[-1][held] - seeded[held]) <= 1)
 
-    # 2. /joint_states carries what the virtual servos report
-    time.sleep(0.5)                               # let the servos settle
+    # 2. /joint_states carries what the virtual servos report. The loads still drift a
+    #    little as the arm settles: the report must lie between two snapshots around it.
+    time.sleep(0.5)
+    unit_nm = M.dynamixel.load_unit_fraction * M.stall_torques_nm()
+    unit_rad = M.dynamixel.position_unit_rad
+
+    def snapshot():
+        st = sim.state()
+        loads = [st.servos[i + 1]['load'] for i in range(10)]
+        positions = [st.servos[i + 1]['position'] for i in range(10)]
+        return (units.loads_to_effort_nm(M, loads), units.positions_to_rad(M, positions),
+                loads)
+
+    before = snapshot()
     n_js = len(probe.joint_states)
     assert probe.spin_until(lambda: len(probe.joint_states) > n_js + 2, 5.0)
-    state = sim.state()
-    loads = [state.servos[i + 1]['load'] for i in range(10)]
-    positions = [state.servos[i + 1]['position'] for i in range(10)]
     js = probe.joint_states[-1]
-    effort_want = units.loads_to_effort_nm(M, loads)
-    q_want = units.positions_to_rad(M, positions)
-    unit_nm = M.dynamixel.load_unit_fraction * M.stall_torques_nm()
-    assert np.any(np.abs(effort_want) > 0), f'virtual servos report no load: {loads}'
-    assert np.all(np.abs(np.array(js.effort) - effort_want) <= 3 * unit_nm + 1e-9), \
-        f'effort {list(js.effort)} vs servo loads {loads} ({effort_want})'
-    assert np.allclose(js.position, q_want, atol=3 * M.dynamixel.position_unit_rad)
+    after = snapshot()
+    effort = np.array(js.effort)
+    lo = np.minimum(before[0], after[0]) - 2 * unit_nm
+    hi = np.maximum(before[0], after[0]) + 2 * unit_nm
+    assert np.any(np.abs(after[0]) > 0), f'virtual servos report no load: {after[2]}'
+    assert np.all((lo <= effort) & (effort <= hi)), \
+        f'effort {list(effort)} outside the servo loads {before[2]} .. {after[2]}'
+    q = np.array(js.position)
+    assert np.all((np.minimum(before[1], after[1]) - 2 * unit_rad <= q)
+                  & (q <= np.maximum(before[1], after[1]) + 2 * unit_rad))
     kernel = probe.status('bridge/kernel')
     assert kernel.get('tick_hz', '0') not in ('', '0')
     assert kernel.get('latency_us', '') != ''

@@ -15,7 +15,6 @@ import numpy as np
 import yaml
 
 
-
 def _default_path() -> pathlib.Path:
     """The source tree's config (pip -e / a checkout), else the colcon-installed share."""
     here = pathlib.Path(__file__).resolve().parent.parent / 'config' / 'betty.yaml'

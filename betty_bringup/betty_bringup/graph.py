@@ -1,0 +1,146 @@
+"""The node graph of DESIGN.md as data, and starting nodes as processes like `ros2 run`.
+
+Pure Python: no rclpy import. `betty` (cli.py), the launch-file check and tests/test_graph.py
+all read the topic contract from here, so it is written down once.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+# (package, executable) of every node of the graph.
+NODES = {
+    'face_edge_node': 'betty_vision',
+    'path_planner_node': 'betty_vision',
+    'image_publisher': 'betty_vision',
+    'ik_node': 'betty_kinematics',
+    'bridge_node': 'betty_bridge',
+    'sim_node': 'betty_sim',
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Topic:
+    name: str
+    type: str                 # ROS type string, e.g. 'sensor_msgs/msg/Image'
+    publishers: tuple         # node names
+    subscribers: tuple
+
+
+# DESIGN.md "Topics": the same for sim and real (sim_node and bridge_node are swapped).
+TOPICS = (
+    Topic('/camera/image_raw', 'sensor_msgs/msg/Image', ('image_publisher',),
+          ('face_edge_node',)),
+    Topic('/betty/face_image', 'sensor_msgs/msg/Image', (), ('face_edge_node',)),
+    Topic('/betty/face_edges', 'sensor_msgs/msg/Image', ('face_edge_node',),
+          ('path_planner_node',)),
+    Topic('/betty/drawing_path', 'nav_msgs/msg/Path', ('path_planner_node',), ('ik_node',)),
+    Topic('/betty/joint_trajectory', 'trajectory_msgs/msg/JointTrajectory', ('ik_node',),
+          ('bridge_node', 'sim_node')),
+    Topic('/betty/joint_command', 'sensor_msgs/msg/JointState', (),
+          ('bridge_node', 'sim_node')),
+    Topic('/joint_states', 'sensor_msgs/msg/JointState', ('bridge_node', 'sim_node'), ()),
+    Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray',
+          ('face_edge_node', 'path_planner_node', 'ik_node', 'bridge_node', 'sim_node'), ()),
+)
+
+
+class NodeNotFound(RuntimeError):
+    """An executable is not installed where `ros2 run` would look."""
+
+
+def prefixes() -> list:
+    """Install prefixes to search, like ros2 run: AMENT_PREFIX_PATH, then this interpreter's."""
+    found = [pathlib.Path(p) for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)
+             if p]
+    found.append(pathlib.Path(sys.prefix))
+    return found
+
+
+def executable(package: str, name: str) -> pathlib.Path:
+    """Path of <prefix>/lib/<package>/<name>, the place `ros2 run package name` runs."""
+    for prefix in prefixes():
+        candidate = prefix / 'lib' / package / name
+        if candidate.is_file() and os.access(candidate, os.X_OK):
+            return candidate
+    raise NodeNotFound(f'no executable {name!r} of package {package!r} under '
+                       f'{[str(p) for p in prefixes()]}; run scripts/setup.sh')
+
+
+def ros_args(node_name: str = None, params: dict = None, remaps: dict = None) -> list:
+    """Command-line arguments `--ros-args -r __node:=... -p k:=v` for a node process."""
+    args = ['--ros-args']
+    if node_name:
+        args += ['-r', f'__node:={node_name}']
+    for key, value in (remaps or {}).items():
+        args += ['-r', f'{key}:={value}']
+    for key, value in (params or {}).items():
+        if isinstance(value, bool):
+            value = 'true' if value else 'false'
+        elif isinstance(value, (list, tuple)):
+            value = '[' + ','.join(repr(v) if isinstance(v, str) else str(v)
+                                   for v in value) + ']'
+        args += ['-p', f'{key}:={value}']
+    return args
+
+
+class NodeProcess:
+    """One node run as its own process, its output going to a log file."""
+
+    def __init__(self, package: str, name: str, params: dict = None, log_dir=None,
+                 env: dict = None, extra_args: list = None):
+        self.package, self.name = package, name
+        self.command = [str(executable(package, name))]
+        self.command += list(extra_args or []) + ros_args(params=params)
+        log_dir = pathlib.Path(log_dir) if log_dir else None
+        self.log_path = log_dir / f'{name}.log' if log_dir else None
+        self._env = dict(os.environ, PYTHONUNBUFFERED='1', **(env or {}))
+        self.process = None
+
+    def start(self) -> 'NodeProcess':
+        out = subprocess.DEVNULL
+        if self.log_path:
+            self.log_path.parent.mkdir(parents=True, exist_ok=True)
+            out = open(self.log_path, 'w')  # noqa: SIM115 (closed in stop)
+        self._out = out
+        self.process = subprocess.Popen(self.command, stdout=out, stderr=subprocess.STDOUT,
+                                        env=self._env, start_new_session=True)
+        return self
+
+    def alive(self) -> bool:
+        return self.process is not None and self.process.poll() is None
+
+    def stop(self, timeout_s: float = 5.0) -> int:
+        """SIGINT, as Ctrl-C would; SIGKILL after timeout_s. Returns the exit code."""
+        if self.process is None:
+            return 0
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+            try:
+                self.process.wait(timeout=timeout_s)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.process.pid, signal.SIGKILL)
+                self.process.wait()
+        if self._out not in (None, subprocess.DEVNULL):
+            self._out.close()
+        return self.process.returncode
+
+    def log_text(self) -> str:
+        return self.log_path.read_text(errors='replace') if self.log_path else ''
+
+
+def stop_all(processes, timeout_s: float = 5.0) -> dict:
+    """Stop every process (all signalled first, then waited for); name -> exit code."""
+    for p in processes:
+        if p.alive():
+            p.process.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + timeout_s
+    codes = {}
+    for p in processes:
+        codes[p.name] = p.stop(max(0.1, deadline - time.monotonic()))
+    return codes

@@ -296,20 +296,23 @@ def ik(p, arm: str = 'right', q_prev=None, model=None, tol_m: float = 1e-9,
             raise ValueError(f'q_prev of shape {qp.shape} does not broadcast to the targets '
                              f'{lead + (3,)}') from None
 
-    q = np.empty((n, 3))
+    # Solver layout: joint-major (3, n) and (4, 3, n), so every per-joint array is
+    # contiguous; the result exposes (n, 3) / (n, 4, 3) views of them.
+    q = np.empty((3, n))
     ok = np.empty(n, dtype=bool)
     reason = np.empty(n, dtype=np.int8)
-    sols = np.empty((n, 4, 3))
-    sols_ok = np.empty((n, 4), dtype=bool)
+    sols = np.empty((4, 3, n))
+    sols_ok = np.empty((4, n), dtype=bool)
     branch = np.empty(n, dtype=np.int8)
     for start in range(0, n, _BLOCK):
         stop = min(start + _BLOCK, n)
-        _ik_block(c, flat[start:stop], ref[start:stop], tol_m, tol_rad, q[start:stop],
-                  ok[start:stop], reason[start:stop], sols[start:stop],
-                  sols_ok[start:stop], branch[start:stop])
-    return IkResult(q=q.reshape(lead + (3,)), ok=ok.reshape(lead),
-                    reason=reason.reshape(lead), solutions=sols.reshape(lead + (4, 3)),
-                    solutions_ok=sols_ok.reshape(lead + (4,)), branch=branch.reshape(lead))
+        _ik_block(c, flat[start:stop], ref[start:stop], tol_m, tol_rad, q[:, start:stop],
+                  ok[start:stop], reason[start:stop], sols[:, :, start:stop],
+                  sols_ok[:, start:stop], branch[start:stop])
+    return IkResult(q=q.T.reshape(lead + (3,)), ok=ok.reshape(lead),
+                    reason=reason.reshape(lead),
+                    solutions=np.moveaxis(sols, 2, 0).reshape(lead + (4, 3)),
+                    solutions_ok=sols_ok.T.reshape(lead + (4,)), branch=branch.reshape(lead))
 
 
 def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, sols_out,
@@ -398,38 +401,54 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
         geometric &= finite
     center = lim.mean(axis=1)
     m = px.shape[0]
+    # Wrap, limit-check and clip each distinct candidate angle once: q1 differs in all four
+    # branches, q2 only between regular and flipped, q3 only between the elbow signs.
+    distinct = ((theta1, (0, 1, 2, 3)), (theta2, (0, 0, 2, 2)), (theta3, (0, 1, 0, 1)))
+    per_joint = []
+    for j, (thetas, use) in enumerate(distinct):
+        lo, hi = lim[j]
+        done = {}
+        for k in range(4):
+            if use[k] in done:
+                continue
+            theta = thetas[k]
+            rlo, rhi = _RAW_RANGES[j][k]
+            if not (rlo >= center[j] - math.pi and rhi <= center[j] + math.pi):
+                theta = theta - center[j]
+                theta -= TWO_PI * np.rint(theta * (1.0 / TWO_PI))
+                theta += center[j]
+            inside = theta >= lo - tol_rad
+            inside &= theta <= hi + tol_rad
+            clipped = sols_out[k, j]
+            np.minimum(np.maximum(theta, lo, out=clipped), hi, out=clipped)
+            diff = clipped - ref[:, j]
+            done[use[k]] = (clipped, inside, diff * diff)
+        per_joint.append([done[use[k]] for k in range(4)])
+    # the shared angles into the slots of the branches that reuse them
+    sols_out[1, 1] = sols_out[0, 1]
+    sols_out[3, 1] = sols_out[2, 1]
+    sols_out[2, 2] = sols_out[0, 2]
+    sols_out[3, 2] = sols_out[1, 2]
     best_score = np.full(m, np.inf)
     best = np.full(m, -1, dtype=np.int8)
-    chosen = [ref[:, j].copy() for j in range(3)]
+    for j in range(3):
+        q_out[j] = ref[:, j]
     for k in range(4):
-        valid = geometric.copy()
-        dist = np.zeros(m)
-        for j, theta in enumerate((theta1[k], theta2[k], theta3[k])):
-            lo, hi = lim[j]
-            if _RAW_RANGES[j][k][0] >= center[j] - math.pi and \
-                    _RAW_RANGES[j][k][1] <= center[j] + math.pi:
-                wrapped = theta            # already the representative nearest the centre
-            else:
-                wrapped = theta - center[j]
-                wrapped -= TWO_PI * np.rint(wrapped * (1.0 / TWO_PI))
-                wrapped += center[j]
-            valid &= wrapped >= lo - tol_rad
-            valid &= wrapped <= hi + tol_rad
-            wrapped = np.minimum(np.maximum(wrapped, lo), hi)
-            sols_out[:, k, j] = wrapped
-            diff = wrapped - ref[:, j]
-            dist += diff * diff
-        sols_ok_out[:, k] = valid
+        (_, in1, d1), (_, in2, d2), (_, in3, d3) = (per_joint[j][k] for j in range(3))
+        valid = geometric & in1
+        valid &= in2
+        valid &= in3
+        sols_ok_out[k] = valid
+        dist = d1 + d2
+        dist += d3
         better = valid & (dist < best_score)
-        best_score = np.where(better, dist, best_score)
+        np.copyto(best_score, dist, where=better)
         best[better] = k
         for j in range(3):
-            np.copyto(chosen[j], sols_out[:, k, j], where=better)
+            np.copyto(q_out[j], sols_out[k, j], where=better)
     solved = best >= 0
     ok_out[:] = solved
     branch_out[:] = best
-    for j in range(3):
-        q_out[:, j] = chosen[j]
 
     reason = np.where(solved, IkReason.OK, IkReason.JOINT_LIMITS).astype(np.int8)
     reason[axis_hole] = IkReason.SHOULDER_AXIS
@@ -437,5 +456,6 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
     reason[too_far] = IkReason.TOO_FAR
     if not all_finite:
         reason[~finite] = IkReason.NOT_FINITE
-        sols_out[~finite] = ref[~finite, None, :]
+        for j in range(3):
+            sols_out[:, j, ~finite] = ref[~finite, j]
     reason_out[:] = reason

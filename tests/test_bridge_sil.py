@@ -214,10 +214,13 @@ def _drive_and_check(sim, relay, bridge, probe, bus_log):
     assert np.all(np.sign(np.diff(pan)) * np.sign(want[NAMES.index('head_pan')] - pan[0]) >= 0)
     assert np.all(np.abs(goals_on_bus[-1][held] - seeded[held]) <= 1)
 
-    # 2. /joint_states carries what the virtual servos report. The loads still drift a
-    #    little as the arm settles: the report must lie between two snapshots around it.
+    # 2. /joint_states carries what the virtual servos report. The report and the harness
+    #    snapshots are taken at different instants, and the harness's load model has a term
+    #    of 4 load units per unit of position error (stall torque at 256 units), which moves
+    #    as the arm settles: the report must lie between two snapshots around it, give or
+    #    take two position units' worth (8 load units).
     time.sleep(0.5)
-    unit_nm = M.dynamixel.load_unit_fraction * M.stall_torques_nm()
+    unit_nm = 4 * M.dynamixel.load_unit_fraction * M.stall_torques_nm()
     unit_rad = M.dynamixel.position_unit_rad
 
     def snapshot():

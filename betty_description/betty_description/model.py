@@ -160,6 +160,34 @@ class RobotModel:
         values = self.poses[name]
         return np.array([values.get(n, 0.0) for n in self.joint_names])
 
+    def arm_pose(self, name: str, arm: str = 'right') -> np.ndarray:
+        """(3,) joint angles [rad] of the arm's joints in a named pose, DH order."""
+        q = self.pose(name)
+        index = {n: i for i, n in enumerate(self.joint_names)}
+        return np.array([q[index[n]] for n in self.arm_joint_names(arm)])
+
+    # -- the drawing area (paper eq. 14-15) ------------------------------------------------
+    def image_to_sheet_m(self, col_px, row_px, width_px, height_px, lift_m=0.0) -> np.ndarray:
+        """Image pixel -> point on the sheet, frame torso (paper eq. 14-15).
+
+        col_px, row_px: (...,) image column x and row z [px] of a W x H = width_px x
+        height_px image; lift_m: height above the sheet [m] -> (..., 3) [m].
+        x' = x W'/W + x'_start (forward), z' = z H'/H - z'_end (to the right), both in the
+        right-arm frame (origin at the right shoulder, axes of frame torso).
+        """
+        a = self.drawing_area
+        col, row = np.broadcast_arrays(np.asarray(col_px, float), np.asarray(row_px, float))
+        shoulder = self.shoulder_offset_m('right')
+        out = np.empty(col.shape + (3,))
+        out[..., 0] = shoulder[0] + col * a.width_m / width_px + a.x_start_m
+        out[..., 1] = self.board.top_y_m + lift_m
+        out[..., 2] = shoulder[2] + row * a.height_m / height_px - a.z_end_m
+        return out
+
+    def drawing_area_corners_m(self, lift_m=0.0) -> np.ndarray:
+        """(4, 3) corners of the drawing area, frame torso: image (0,0), (W,0), (W,H), (0,H)."""
+        return self.image_to_sheet_m([0, 1, 1, 0], [0, 0, 1, 1], 1, 1, lift_m)
+
     # -- servo units (the edge between SI and Dynamixel) ----------------------------------
     def rad_to_position(self, q_rad, names=None) -> np.ndarray:
         """(..., n) joint angles [rad] -> (..., n) Dynamixel positions, float (unrounded).
@@ -205,6 +233,13 @@ def _get(node: Any, key: str, path: str):
     return node[key]
 
 
+def _map(node, key, path) -> dict:
+    value = _get(node, key, path)
+    if not isinstance(value, dict):
+        raise ModelError(f'{path}.{key}: expected a mapping, got {value!r}')
+    return value
+
+
 def _num(node, key, path) -> float:
     value = _get(node, key, path)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -248,11 +283,11 @@ def parse(raw: dict, path: pathlib.Path = DEFAULT_PATH) -> RobotModel:
     if not isinstance(raw, dict):
         raise ModelError(f'{path}: top level must be a mapping')
     geo = _get(raw, 'geometry', 'betty')
-    geometry = {k: _pos(geo, k, 'geometry') for k in ('l0_m', 'l1_m', 't0_m', 't1_m')}
-    geometry['t0_m'] = _num(geo, 't0_m', 'geometry')
+    geometry = {k: _pos(geo, k, 'geometry') for k in ('l0_m', 'l1_m', 't1_m')}
+    geometry['t0_m'] = _num(geo, 't0_m', 'geometry')      # may be 0 or negative
 
     servo_models = {}
-    for name, node in _get(raw, 'servo_models', 'betty').items():
+    for name, node in _map(raw, 'servo_models', 'betty').items():
         p = f'servo_models.{name}'
         servo_models[name] = ServoModel(name, _pos(node, 'stall_torque_nm', p),
                                         _pos(node, 'max_speed_rad_s', p), _pos(node, 'mass_kg', p))
@@ -324,13 +359,18 @@ def parse(raw: dict, path: pathlib.Path = DEFAULT_PATH) -> RobotModel:
         dh[arm] = tuple(parsed)
 
     poses = {}
-    for pname, values in _get(raw, 'poses', 'betty').items():
+    limits = {j.name: (j.min_rad, j.max_rad) for j in joints}
+    for pname, values in _map(raw, 'poses', 'betty').items():
         if not isinstance(values, dict):
             raise ModelError(f'poses.{pname}: expected a mapping of joint name to rad')
         for jname in values:
             if jname not in names:
                 raise ModelError(f'poses.{pname}.{jname}: unknown joint')
-            _num(values, jname, f'poses.{pname}')
+            value = _num(values, jname, f'poses.{pname}')
+            lo, hi = limits[jname]
+            if not lo <= value <= hi:
+                raise ModelError(f'poses.{pname}.{jname}: {value} outside the joint limits '
+                                 f'[{lo}, {hi}]')
         poses[pname] = {k: float(v) for k, v in values.items()}
     if 'home' not in poses:
         raise ModelError('poses.home: missing key')
@@ -348,6 +388,17 @@ def parse(raw: dict, path: pathlib.Path = DEFAULT_PATH) -> RobotModel:
     a = _get(raw, 'drawing_area', 'betty')
     area = DrawingArea(_pos(a, 'width_m', 'drawing_area'), _pos(a, 'height_m', 'drawing_area'),
                        _num(a, 'x_start_m', 'drawing_area'), _num(a, 'z_end_m', 'drawing_area'))
+    # the drawing area (right-arm frame: origin at the right shoulder) must lie on the board
+    x_lo = geometry['t0_m'] + area.x_start_m
+    z_lo = geometry['t1_m'] - area.z_end_m
+    for axis, lo, size, key in ((0, x_lo, area.width_m, 'x_start_m/width_m'),
+                                (2, z_lo, area.height_m, 'z_end_m/height_m')):
+        b_lo = board.center_m[axis] - 0.5 * board.size_m[axis]
+        b_hi = board.center_m[axis] + 0.5 * board.size_m[axis]
+        if lo < b_lo - 1e-9 or lo + size > b_hi + 1e-9:
+            raise ModelError(f'drawing_area.{key}: the area spans [{lo:.4f}, {lo + size:.4f}] m '
+                             f'along torso {"xyz"[axis]}, off the board [{b_lo:.4f}, '
+                             f'{b_hi:.4f}] m')
     c = _get(raw, 'camera', 'betty')
     camera = Camera(_int(c, 'width_px', 'camera'), _int(c, 'height_px', 'camera'),
                     _pos(c, 'fovy_rad', 'camera'))

@@ -1,7 +1,6 @@
 """gate: N consecutive checks at least interval_s apart trigger one drawing."""
-import pytest
-
 from betty_vision.gate import StreamGate
+import pytest
 
 
 def run(gate, events):

@@ -1,0 +1,170 @@
+"""planner: eq. 14-15 mapping, Fig. 11 pixel reduction, stroke tracing, merging, ordering."""
+import itertools
+
+import numpy as np
+import pytest
+
+from betty_description import default
+from betty_vision import edges
+from betty_vision import face
+from betty_vision import planner
+
+
+@pytest.fixture(scope='module')
+def area():
+    return default().drawing_area
+
+
+@pytest.fixture(scope='module')
+def portrait_edges(astronaut):
+    return edges.face_edges(astronaut, face.detect(astronaut)[0])
+
+
+def test_mapping_without_keep_aspect_is_eq_14_15(area):
+    m = planner.SheetMapping.fit(area, (200, 100), keep_aspect=False)
+    # x' = x W'/W + x'_start, z' = z H'/H - z'_end: u = x' - x'_start, v = z' + z'_end
+    uv = m.pixels_to_sheet([0, 199, 50], [0, 99, 10])
+    w_mm, h_mm = 1000 * area.width_m, 1000 * area.height_m
+    np.testing.assert_allclose(uv, [[0, 0], [99 * w_mm / 100, 199 * h_mm / 200],
+                                    [10 * w_mm / 100, 50 * h_mm / 200]])
+
+
+def test_keep_aspect_fits_and_centres(area):
+    m = planner.SheetMapping.fit(area, (200, 100), keep_aspect=True)
+    assert m.mm_per_px_col == m.mm_per_px_row == pytest.approx(1000 * area.height_m / 200)
+    corners = m.pixels_to_sheet([0, 200], [0, 100])
+    assert corners[0, 1] == pytest.approx(0) and corners[1, 1] == pytest.approx(120)
+    assert corners[0, 0] == pytest.approx(120 - corners[1, 0])          # centred in u
+
+
+def test_pixel_reduction_fig_11():
+    image = np.zeros((4, 12), np.uint8)
+    image[3, :] = 255                      # a run of 12 consecutive pixels
+    image[1, [0, 1, 5]] = 255
+    rows, cols = planner.reduce_pixels(image, 3)
+    assert list(zip(rows, cols)) == [(1, 0), (1, 5), (3, 0), (3, 3), (3, 6), (3, 9)]
+    # with PD = 3 a run keeps one pixel, then omits two ("not more than two")
+    rows, cols = planner.reduce_pixels(image, 1)
+    assert len(rows) == int((image > 0).sum())
+
+
+def test_pixel_counts_fall_with_pd(portrait_edges):
+    counts = [len(planner.reduce_pixels(portrait_edges, pd)[0]) for pd in (1, 2, 5, 10, 20)]
+    assert counts[0] == int((portrait_edges > 0).sum())
+    assert all(a > b for a, b in zip(counts, counts[1:]))
+
+
+def test_dots_plan_is_one_point_per_kept_pixel(portrait_edges, area):
+    plan = planner.plan(portrait_edges, area, planner.PlannerConfig(mode='dots',
+                                                                   pixel_distance=5))
+    assert plan.mode == 'dots'
+    assert len(plan.strokes) == len(planner.reduce_pixels(portrait_edges, 5)[0])
+    assert all(s.shape == (1, 2) for s in plan.strokes)
+
+
+def test_trace_a_line_a_loop_and_a_junction():
+    image = np.zeros((30, 30), bool)
+    image[5, 2:20] = True                  # a line
+    rr, cc = np.nonzero(np.ones((8, 8), bool))
+    ring = (np.maximum(np.abs(rr - 3.5), np.abs(cc - 3.5)) > 3)
+    image[15 + rr[ring], 15 + cc[ring]] = True          # a square loop
+    image[20:29, 5] = True                 # a T junction
+    image[24, 6:12] = True
+    lines = planner.trace(image)
+    covered = set(map(tuple, np.concatenate(lines)))
+    assert covered == set(zip(*np.nonzero(image)))
+    for line in lines:                     # 8-connected steps only
+        assert np.abs(np.diff(line, axis=0)).max() <= 1
+    assert len(lines) == 4                 # line, loop, two pieces of the T (stem + branch)
+
+
+def test_simplify_keeps_shape_within_tolerance():
+    t = np.linspace(0, np.pi, 200)
+    arc = np.stack([50 * np.cos(t), 50 * np.sin(t)], 1)
+    out = planner.simplify(arc, 0.2)
+    assert 5 < len(out) < 60
+    assert np.allclose(out[0], arc[0]) and np.allclose(out[-1], arc[-1])
+    # every original point lies within the tolerance of the simplified polyline
+    seg_a, seg_b = out[:-1], out[1:]
+    d = seg_b - seg_a
+    rel = arc[:, None, :] - seg_a[None]
+    s = np.clip(np.einsum('nkj,kj->nk', rel, d) / np.einsum('kj,kj->k', d, d), 0, 1)
+    dist = np.linalg.norm(rel - s[..., None] * d[None], axis=2).min(axis=1)
+    assert dist.max() <= 0.2 + 1e-9
+    straight = np.stack([np.arange(10.0), np.zeros(10)], 1)
+    assert len(planner.simplify(straight, 0.0)) == 2        # collinear points are exact
+
+
+def test_merge_joins_close_ends_and_not_far_ones():
+    a = np.array([[0.0, 0], [10, 0]])
+    b = np.array([[20.0, 0], [10.3, 0]])      # its end meets a's end
+    c = np.array([[50.0, 50], [60, 50]])
+    merged = planner.merge_strokes([a, b, c], 0.5)
+    assert len(merged) == 2
+    joined = max(merged, key=len)
+    assert planner.polyline_length(joined) == pytest.approx(20.0 - 0.3 + 0.3, abs=1e-9)
+    assert {tuple(joined[0]), tuple(joined[-1])} == {(0.0, 0.0), (20.0, 0.0)}
+
+
+def brute_force_pen_up(strokes, start):
+    best = np.inf
+    for perm in itertools.permutations(range(len(strokes))):
+        for flips in itertools.product([False, True], repeat=len(strokes)):
+            seq = [strokes[i][::-1] if f else strokes[i] for i, f in zip(perm, flips)]
+            best = min(best, planner.pen_up_mm(seq, start))
+    return best
+
+
+def test_greedy_plus_two_opt_is_near_optimal_on_small_cases():
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        strokes = [rng.uniform(0, 100, (2, 2)) for _ in range(5)]
+        ordered = planner.two_opt(planner.order_greedy(strokes, (0, 0)), (0, 0))
+        got = planner.pen_up_mm(ordered, (0, 0))
+        assert got <= 1.15 * brute_force_pen_up(strokes, (0, 0)) + 1e-9
+        # the same strokes, each once, possibly reversed
+        key = sorted(tuple(sorted(map(tuple, s))) for s in ordered)
+        assert key == sorted(tuple(sorted(map(tuple, s))) for s in strokes)
+
+
+def test_two_opt_never_lengthens():
+    rng = np.random.default_rng(3)
+    strokes = [rng.uniform(0, 100, (3, 2)) for _ in range(40)]
+    greedy = planner.order_greedy(strokes, (0, 0))
+    assert planner.pen_up_mm(planner.two_opt(greedy, (0, 0)), (0, 0)) <= \
+        planner.pen_up_mm(greedy, (0, 0)) + 1e-9
+
+
+def test_strokes_plan_of_a_portrait(portrait_edges, area):
+    plan = planner.plan(portrait_edges, area)
+    assert plan.mode == 'strokes' and not plan.is_empty and plan.message == ''
+    pts = np.concatenate(plan.strokes)
+    assert pts.min() >= 0 and pts[:, 0].max() <= 120 and pts[:, 1].max() <= 120
+    assert all(planner.polyline_length(s) >= 1.5 for s in plan.strokes)
+    assert plan.stats['pen_up_mm'] < planner.pen_up_mm(plan.unordered)
+    assert plan.stats['pen_up_mm'] <= plan.stats['pen_up_greedy_mm'] + 1e-9
+
+
+@pytest.mark.parametrize('mode', planner.MODES)
+def test_empty_edge_image_gives_an_empty_plan(mode, area):
+    plan = planner.plan(np.zeros((64, 64), np.uint8), area, planner.PlannerConfig(mode=mode))
+    assert plan.is_empty and 'empty edge image' in plan.message
+
+
+def test_only_tiny_pieces_say_so(area):
+    image = np.zeros((256, 256), np.uint8)
+    image[10, 10:12] = 255
+    plan = planner.plan(image, area)
+    assert plan.is_empty and 'shorter than min_stroke_mm' in plan.message
+
+
+@pytest.mark.parametrize('kwargs', [dict(mode='spiral'), dict(pixel_distance=0),
+                                    dict(simplify_tol_mm=-1.0), dict(start_mm=(1.0,))])
+def test_bad_config_is_rejected(kwargs):
+    with pytest.raises(ValueError):
+        planner.PlannerConfig(**kwargs)
+
+
+def test_bad_edge_image_is_rejected(area):
+    with pytest.raises(ValueError, match='2-D'):
+        planner.plan(np.zeros((4, 4, 3)), area)

@@ -1,17 +1,55 @@
-"""`betty`: the command line of the main job (`betty draw`)."""
+"""`betty`: the command line of the main job.
+
+    betty draw [IMAGE] [--out DIR] [--robot --port PORT] [--protocol full10|paper8]
+"""
 import argparse
 import sys
 
+from betty_bringup import report
 
-def main(argv=None):
+
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='betty', description='Betty, the portrait robot')
     sub = parser.add_subparsers(dest='command', required=True)
-    draw = sub.add_parser('draw', help='draw a portrait from a photo')
-    draw.add_argument('image', nargs='?')
-    draw.add_argument('--out', default='out')
-    args = parser.parse_args(argv)
-    print(f'betty {args.command}: not built yet', file=sys.stderr)
-    return 1
+    draw = sub.add_parser('draw', help='draw a portrait from a photo (default: the bundled one)')
+    draw.add_argument('image', nargs='?', help='photo to draw (default: bundled face photo)')
+    draw.add_argument('--out', default='out', help='output folder (default: out)')
+    draw.add_argument('--robot', action='store_true',
+                      help='draw on the real robot through bridge_node instead of the twin')
+    draw.add_argument('--port', help='serial port of the CM-2+ (with --robot)')
+    draw.add_argument('--protocol', choices=('full10', 'paper8'), default='full10',
+                      help='SYNC_WRITE resolution on the link (default full10)')
+    draw.add_argument('--px-per-mm', type=float, default=4.0, dest='px_per_mm',
+                      help='raster resolution of the fidelity metrics')
+    draw.add_argument('--start-timeout-s', type=float, default=60.0)
+    draw.add_argument('--execute-timeout-s', type=float, default=0.0,
+                      help='0 = from the trajectory length')
+    draw.add_argument('--link-timeout-s', type=float, default=5.0,
+                      help='robot link down this long = exit 4')
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return report.EXIT_BAD_ARGUMENTS if exc.code else 0
+    if args.command == 'draw':
+        if args.robot and not args.port:
+            print('betty draw: --robot needs --port (e.g. --port /dev/ttyUSB0)', file=sys.stderr)
+            return report.EXIT_BAD_ARGUMENTS
+        from betty_bringup import draw
+        try:
+            code, reason = draw.run(args)
+        except draw.StageFailed as exc:
+            code, reason = exc.code, str(exc)
+        print(f'betty draw: exit {code}: {reason}', file=sys.stderr)
+        if code == 0:
+            print(f'betty draw: wrote {args.out}/edges.png plan.svg drawing.png render.png '
+                  f'report.json', file=sys.stderr)
+        return code
+    return report.EXIT_BAD_ARGUMENTS
 
 
 if __name__ == '__main__':

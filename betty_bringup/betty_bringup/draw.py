@@ -1,0 +1,395 @@
+"""`betty draw`: from a photo to a drawn portrait, on the twin or on the robot.
+
+Runs face_edge_node, path_planner_node, ik_node and sim_node (or bridge_node) as their own
+processes, as `ros2 run` would; sends the photo on /betty/face_image; follows the graph
+through its topics and /diagnostics; writes edges.png, plan.svg, drawing.png, render.png and
+report.json to the output folder. Exit codes: see report.EXIT_REASONS.
+"""
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+import sys
+import time
+
+import cv2
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Path
+import numpy as np
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import Image
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from betty_bringup import graph
+from betty_bringup import report as rep
+
+STAGES = ('start', 'face', 'plan', 'ik', 'execute', 'save')
+
+
+class StageFailed(Exception):
+    def __init__(self, code: int, message: str):
+        super().__init__(message)
+        self.code = code
+
+
+@dataclasses.dataclass
+class Observed:
+    """What the job saw on the graph, with the wall time it arrived."""
+    edges: np.ndarray | None = None
+    edges_t: float | None = None
+    path: Path | None = None
+    path_t: float | None = None
+    trajectory: JointTrajectory | None = None
+    trajectory_t: float | None = None
+    no_face: str | None = None
+    rejected: str | None = None
+    progress: dict = dataclasses.field(default_factory=dict)
+    progress_t: float | None = None
+    link: dict = dataclasses.field(default_factory=dict)
+    kernel: dict = dataclasses.field(default_factory=dict)
+    collisions: list = dataclasses.field(default_factory=list)
+    efforts: dict = dataclasses.field(default_factory=dict)
+    joint_samples: list = dataclasses.field(default_factory=list)
+
+
+def _values(status) -> dict:
+    out = {}
+    for kv in status.values:
+        try:
+            out[kv.key] = float(kv.value)
+        except ValueError:
+            out[kv.key] = kv.value
+    return out
+
+
+class DrawWatcher(Node):
+    """In-process observer of the graph; it only listens, publishes the photo and calls save."""
+
+    def __init__(self, hardware: str):
+        super().__init__('betty_draw')
+        self.hardware = hardware            # 'sim' or 'bridge'
+        self.seen = Observed()
+        self.face_pub = self.create_publisher(Image, '/betty/face_image',
+                                              qos_profile_sensor_data)
+        self.create_subscription(Image, '/betty/face_edges', self._on_edges,
+                                 qos_profile_sensor_data)
+        self.create_subscription(Path, '/betty/drawing_path', self._on_path, 10)
+        self.create_subscription(JointTrajectory, '/betty/joint_trajectory',
+                                 self._on_trajectory, 10)
+        self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
+        self.create_subscription(JointState, '/joint_states', self._on_joint_states, 50)
+        self.save_client = self.create_client(Trigger, '/sim_node/save')
+
+    def _on_edges(self, msg):
+        from betty_vision import image_msg
+        try:
+            self.seen.edges = image_msg.to_gray8(msg)
+            self.seen.edges_t = time.monotonic()
+        except ValueError as exc:
+            self.get_logger().error(f'bad edge image: {exc}')
+
+    def _on_path(self, msg):
+        self.seen.path, self.seen.path_t = msg, time.monotonic()
+
+    def _on_trajectory(self, msg):
+        self.seen.trajectory, self.seen.trajectory_t = msg, time.monotonic()
+
+    def _on_diagnostics(self, msg):
+        for status in msg.status:
+            name, text = status.name, status.message
+            level = int.from_bytes(status.level, 'little') if isinstance(
+                status.level, bytes) else int(status.level)
+            values = _values(status)
+            if name.startswith('face_edge_node') and 'no face' in text.lower():
+                self.seen.no_face = text
+            elif name.startswith('ik_node') and level >= 2:
+                self.seen.rejected = text
+            elif name.endswith('/trajectory') and name.startswith(self.hardware):
+                self.seen.progress = values
+                self.seen.progress_t = time.monotonic()
+            elif name.startswith(self.hardware) and 'kernel' in name:
+                self.seen.kernel = values
+            elif name.startswith(self.hardware) and 'link' in name:
+                self.seen.link = dict(values, level=level, message=text)
+            if 'collision' in name.lower() and level >= 1:
+                entry = {'name': name, 'message': text}
+                if entry not in self.seen.collisions:
+                    self.seen.collisions.append(entry)
+
+    def _on_joint_states(self, msg):
+        for name, effort in zip(msg.name, msg.effort):
+            self.seen.efforts.setdefault(name, []).append(float(effort))
+        if self.hardware == 'bridge':
+            self.seen.joint_samples.append(dict(zip(msg.name, msg.position)))
+
+    def subscribers_ready(self) -> list:
+        """Which of the graph's inputs have no subscriber yet (empty = ready)."""
+        wanted = [('/betty/face_image', 'face_edge_node'),
+                  ('/betty/face_edges', 'path_planner_node'),
+                  ('/betty/drawing_path', 'ik_node'),
+                  ('/betty/joint_trajectory', f'{self.hardware}_node')]
+        missing = []
+        for topic, node in wanted:
+            names = {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}
+            if node not in names:
+                missing.append(f'{node} on {topic}')
+        return missing
+
+
+class Progress:
+    """Progress on stderr: a redrawn line on a terminal, a line per step otherwise."""
+
+    def __init__(self, stream=sys.stderr):
+        self.stream = stream
+        self.tty = stream.isatty()
+        self.last = ('', -1)
+
+    def show(self, stage, fraction, eta_s=None):
+        line = rep.progress_line(stage, fraction, eta_s)
+        if self.tty:
+            self.stream.write('\r' + line)
+        else:
+            step = int(fraction * 10)
+            if (stage, step) == self.last:
+                return
+            self.last = (stage, step)
+            self.stream.write(line + '\n')
+        self.stream.flush()
+
+    def done(self):
+        if self.tty:
+            self.stream.write('\n')
+
+
+def _spin_until(node, condition, timeout_s, procs, on_tick=None):
+    """Spin until condition() is true; raise StageFailed if a process dies or time runs out."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        dead = [p for p in procs if not p.alive()]
+        if dead:
+            p = dead[0]
+            raise StageFailed(rep.EXIT_FAILED, f'{p.name} exited with code '
+                              f'{p.process.returncode}; its log: {p.log_path}')
+        rclpy.spin_once(node, timeout_sec=0.05)
+        if on_tick:
+            on_tick()
+    return True
+
+
+def run(args) -> int:
+    """The whole job; returns the exit code (printed with its one-line reason by cli.py)."""
+    from betty_vision import data as vision_data
+    image_path = pathlib.Path(args.image) if args.image else vision_data.path()
+    photo = cv2.imread(str(image_path), cv2.IMREAD_COLOR)
+    if photo is None:
+        raise StageFailed(rep.EXIT_BAD_ARGUMENTS, f'cannot read an image from {image_path}')
+    out = pathlib.Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise StageFailed(rep.EXIT_BAD_ARGUMENTS, f'cannot create --out {out}: {exc}')
+    for stale in ('edges.png', 'plan.svg', 'drawing.png', 'render.png', 'report.json'):
+        (out / stale).unlink(missing_ok=True)
+
+    hardware = 'bridge' if args.robot else 'sim'
+    timings = {}
+    report = {'image': str(image_path), 'hardware': hardware, 'protocol': args.protocol}
+    progress = Progress()
+    t0 = time.monotonic()
+    procs = _start_nodes(args, out, hardware)
+    rclpy.init()
+    watcher = DrawWatcher(hardware)
+    code, reason = rep.EXIT_FAILED, ''
+    try:
+        code = _draw(args, watcher, procs, photo, out, report, timings, progress, t0)
+        reason = rep.EXIT_REASONS[code]
+    except StageFailed as exc:
+        code, reason = exc.code, str(exc)
+    except KeyboardInterrupt:
+        code, reason = 130, 'interrupted'
+    finally:
+        progress.done()
+        watcher.destroy_node()
+        rclpy.try_shutdown()
+        exit_codes = graph.stop_all(procs)
+        report['node_exit_codes'] = exit_codes
+        report['stage_wall_s'] = timings
+        report['exit'] = {'code': code, 'reason': reason}
+        rep.write_report(out / 'report.json', report)
+    return code, reason
+
+
+def _start_nodes(args, out, hardware):
+    logs = out / 'logs'
+    planner = {'svg_path': str(out / 'plan.svg')}
+    specs = [('betty_vision', 'face_edge_node', {}),
+             ('betty_vision', 'path_planner_node', planner),
+             ('betty_kinematics', 'ik_node', {})]
+    if hardware == 'sim':
+        specs.append(('betty_sim', 'sim_node', {'real_time_factor': 0.0,
+                                                'protocol': args.protocol,
+                                                'output_dir': str(out)}))
+    else:
+        specs.append(('betty_bridge', 'bridge_node', {'port': args.port,
+                                                      'protocol': args.protocol}))
+    procs = [graph.NodeProcess(pkg, name, params=params, log_dir=logs)
+             for pkg, name, params in specs]
+    for p in procs:
+        p.start()
+    return procs
+
+
+def _draw(args, w, procs, photo, out, report, timings, progress, t0):
+    from betty_vision import image_msg
+    seen = w.seen
+    progress.show('start', 0.0)
+    if not _spin_until(w, lambda: not w.subscribers_ready(), args.start_timeout_s, procs):
+        raise StageFailed(rep.EXIT_FAILED, f'nodes not up after {args.start_timeout_s} s: '
+                          f'waiting for {w.subscribers_ready()}')
+    timings['start'] = time.monotonic() - t0
+
+    # -- face: one photo triggers one drawing ------------------------------------------------
+    msg = image_msg.fill_message(Image(), photo, 'bgr8')
+    msg.header.frame_id = 'camera'
+    t_photo = time.monotonic()
+    w.face_pub.publish(msg)
+    progress.show('face', 0.0)
+    answered = _spin_until(w, lambda: seen.edges is not None or seen.no_face, 30.0, procs)
+    if seen.no_face:
+        raise StageFailed(rep.EXIT_NO_FACE, f'no face found in {report["image"]}: '
+                          f'{seen.no_face}')
+    if not answered:
+        raise StageFailed(rep.EXIT_FAILED, 'face_edge_node did not answer within 30 s')
+    timings['face'] = seen.edges_t - t_photo
+    cv2.imwrite(str(out / 'edges.png'), seen.edges)
+
+    # -- plan -----------------------------------------------------------------------------
+    progress.show('plan', 0.0)
+    if not _spin_until(w, lambda: seen.path is not None, 30.0, procs):
+        raise StageFailed(rep.EXIT_FAILED, 'path_planner_node sent no plan within 30 s')
+    timings['plan'] = seen.path_t - seen.edges_t
+    if not seen.path.poses:
+        raise StageFailed(rep.EXIT_FAILED, 'the edge image gave an empty plan: nothing to draw')
+
+    # -- ik -------------------------------------------------------------------------------
+    progress.show('ik', 0.0)
+    if not _spin_until(w, lambda: seen.trajectory is not None or seen.rejected, 60.0, procs):
+        raise StageFailed(rep.EXIT_FAILED, 'ik_node sent no trajectory within 60 s')
+    if seen.rejected:
+        raise StageFailed(rep.EXIT_FAILED, f'ik_node rejected the plan: {seen.rejected}')
+    timings['ik'] = seen.trajectory_t - seen.path_t
+    timings['photo_to_trajectory'] = seen.trajectory_t - t_photo
+    duration_s = _duration_s(seen.trajectory)
+
+    # -- execute --------------------------------------------------------------------------
+    t_exec = time.monotonic()
+    link_lost = {'since': None}
+
+    def tick():
+        p = seen.progress
+        progress.show('execute', float(p.get('progress', 0.0)), p.get('eta_s'))
+        if w.hardware == 'bridge':
+            up = seen.link.get('connected', 1.0)
+            if up in (0.0, 'False', 'false'):
+                link_lost['since'] = link_lost['since'] or time.monotonic()
+                if time.monotonic() - link_lost['since'] > args.link_timeout_s:
+                    raise StageFailed(rep.EXIT_LINK_FAILURE,
+                                      f'serial link to {args.port} down for more than '
+                                      f'{args.link_timeout_s} s: {seen.link.get("message")}')
+            else:
+                link_lost['since'] = None
+
+    def finished():
+        p = seen.progress
+        return bool(p.get('done')) and p.get('done') not in ('False', 'false', 0.0) \
+            and seen.progress_t > seen.trajectory_t
+
+    budget_s = args.execute_timeout_s or max(120.0, 3.0 * duration_s + 60.0)
+    if not _spin_until(w, finished, budget_s, procs, on_tick=tick):
+        raise StageFailed(rep.EXIT_LINK_FAILURE if w.hardware == 'bridge' else rep.EXIT_FAILED,
+                          f'trajectory not finished within {budget_s:.0f} s '
+                          f'(progress {seen.progress.get("progress", 0.0)})')
+    progress.show('execute', 1.0, 0.0)
+    timings['execute'] = time.monotonic() - t_exec
+
+    # -- save -----------------------------------------------------------------------------
+    t_save = time.monotonic()
+    progress.show('save', 0.0)
+    if w.hardware == 'sim':
+        _call_save(w, procs)
+    timings['save'] = time.monotonic() - t_save
+    timings['total'] = time.monotonic() - t0
+    _fill_report(report, seen, out, duration_s, args)
+    progress.show('save', 1.0)
+    return rep.EXIT_DRAWN
+
+
+def _duration_s(trajectory) -> float:
+    if not trajectory.points:
+        return 0.0
+    t = trajectory.points[-1].time_from_start
+    return t.sec + 1e-9 * t.nanosec
+
+
+def _call_save(w, procs):
+    if not _spin_until(w, w.save_client.service_is_ready, 10.0, procs):
+        raise StageFailed(rep.EXIT_FAILED, 'sim_node offers no /sim_node/save service')
+    future = w.save_client.call_async(Trigger.Request())
+    if not _spin_until(w, future.done, 60.0, procs) or not future.result().success:
+        message = future.result().message if future.done() else 'no answer in 60 s'
+        raise StageFailed(rep.EXIT_FAILED, f'sim_node could not save the drawing: {message}')
+
+
+def _fill_report(report, seen, out, duration_s, args):
+    from betty_description import default
+    from betty_kinematics import fk
+    from betty_kinematics import ik
+    from betty_vision import drawing_path
+    from betty_vision import metrics
+    from betty_vision import planner
+    model = default()
+    points = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
+                       for p in seen.path.poses])
+    strokes = drawing_path.strokes_from_points(points, model)
+    summary = metrics.summary(strokes)
+    report['plan'] = {'strokes': len(strokes),
+                      'pen_down_mm': summary.get('pen_down_mm'),
+                      'pen_up_mm': summary.get('pen_up_mm'),
+                      'poses': len(points)}
+    report['robot_drawing_time_s'] = duration_s
+    px_per_mm = args.px_per_mm
+    area = model.drawing_area
+    sheet_mm = (1000.0 * area.width_m, 1000.0 * area.height_m)
+    plan_raster = metrics.rasterize(strokes, sheet_mm, px_per_mm)
+    mapping = planner.SheetMapping.fit(area, seen.edges.shape)
+    edge_raster = metrics.points_raster(planner.edge_points_mm(seen.edges, mapping), sheet_mm,
+                                        px_per_mm)
+    drawing = cv2.imread(str(out / 'drawing.png'), cv2.IMREAD_GRAYSCALE)
+    if drawing is not None:
+        ink = _ink_mask(drawing, plan_raster.shape)
+        report['fidelity_vs_edges'] = metrics.fidelity(ink, edge_raster, px_per_mm)
+        report['fidelity_vs_plan'] = metrics.fidelity(ink, plan_raster, px_per_mm)
+    report['paper8_cost'] = {}
+    for protocol in ('full10', 'paper8'):
+        q_strokes = rep.quantised_strokes(strokes, model, protocol, drawing_path.sheet_to_torso,
+                                          drawing_path.torso_to_sheet, fk, ik)
+        raster = metrics.rasterize(q_strokes, sheet_mm, px_per_mm)
+        report['paper8_cost'][protocol] = {
+            'chamfer_vs_plan_mm': metrics.chamfer_mm(raster, plan_raster, px_per_mm)}
+    report['peak_torque'] = rep.peak_torques(seen.efforts, model)
+    report['collisions'] = seen.collisions
+    report['kernel'] = seen.kernel
+
+
+def _ink_mask(drawing, shape):
+    """drawing.png (dark ink on white, or white ink on black) -> bool ink mask of `shape`."""
+    if drawing.shape != shape:
+        drawing = cv2.resize(drawing, (shape[1], shape[0]), interpolation=cv2.INTER_AREA)
+    dark_ink = np.median(drawing) > 127
+    return drawing < 128 if dark_ink else drawing >= 128

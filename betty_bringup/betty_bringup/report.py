@@ -1,0 +1,97 @@
+"""Pure parts of the main job: progress text, the paper8 quantisation cost, the report.
+
+No rclpy here; draw.py feeds it what it observed on the graph.
+"""
+from __future__ import annotations
+
+import json
+import math
+import pathlib
+
+import numpy as np
+
+EXIT_DRAWN = 0
+EXIT_BAD_ARGUMENTS = 2
+EXIT_NO_FACE = 3
+EXIT_LINK_FAILURE = 4
+EXIT_FAILED = 1           # anything else: a node died or a stage timed out
+
+EXIT_REASONS = {
+    EXIT_DRAWN: 'drawn',
+    EXIT_BAD_ARGUMENTS: 'bad arguments or unreadable file',
+    EXIT_NO_FACE: 'no face found (nothing drawn)',
+    EXIT_LINK_FAILURE: 'robot link failure',
+    EXIT_FAILED: 'failed',
+}
+
+
+def progress_line(stage: str, fraction: float, eta_s: float | None, width: int = 30) -> str:
+    """One-line progress bar: `[#####.....]  42%  execute  ETA 12 s`."""
+    fraction = 0.0 if not math.isfinite(fraction) else min(max(fraction, 0.0), 1.0)
+    filled = int(round(width * fraction))
+    eta = f'  ETA {eta_s:4.0f} s' if eta_s is not None and math.isfinite(eta_s) else ''
+    return f'[{"#" * filled}{"." * (width - filled)}] {100 * fraction:3.0f}%  {stage}{eta}'
+
+
+def quantise_positions(position, protocol: str) -> np.ndarray:
+    """Dynamixel positions (float) -> what the link carries: full10 rounds to whole units,
+    paper8 keeps position // 4 * 4 as the 14-byte frame does (bytes clamped to 0..0xFE)."""
+    p = np.clip(np.rint(np.asarray(position, dtype=float)), 0, 1023)
+    if protocol == 'full10':
+        return p
+    if protocol == 'paper8':
+        return np.minimum(np.floor(p / 4.0), 0xFE) * 4.0
+    raise ValueError(f"protocol must be 'paper8' or 'full10', got {protocol!r}")
+
+
+def quantised_strokes(strokes_mm, model, protocol: str, to_torso, to_sheet, fk, ik) -> list:
+    """Pen-down strokes in sheet mm as the servos would reach them through `protocol`.
+
+    Each point goes sheet -> torso -> IK -> Dynamixel units -> quantised -> FK -> sheet.
+    Points the IK cannot reach are left out (the ik_node rejects such plans anyway).
+    """
+    names = model.arm_joint_names('right')
+    out = []
+    for stroke in strokes_mm:
+        p_torso = to_torso(np.asarray(stroke, float).reshape(-1, 2), model)
+        sol = ik(p_torso, arm='right')
+        q = np.asarray(sol.q)[np.asarray(sol.ok)]
+        if len(q) == 0:
+            continue
+        position = quantise_positions(model.rad_to_position(q, names), protocol)
+        q_quantised = model.position_to_rad(position, names)
+        out.append(to_sheet(fk(q_quantised, arm='right'), model))
+    return out
+
+
+def peak_torques(efforts_nm: dict, model) -> dict:
+    """joint -> {peak_nm, stall_nm, fraction} from the largest |effort| seen per joint."""
+    out = {}
+    for name in model.joint_names:
+        values = efforts_nm.get(name)
+        if not values:
+            continue
+        peak = float(np.max(np.abs(values)))
+        stall = model.joint(name).model.stall_torque_nm
+        out[name] = {'peak_nm': round(peak, 4), 'stall_nm': stall,
+                     'fraction_of_stall': round(peak / stall, 4)}
+    return out
+
+
+def _clean(value):
+    """JSON-safe copy: numpy scalars to Python, non-finite floats to None."""
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def write_report(path, report: dict) -> pathlib.Path:
+    path = pathlib.Path(path)
+    path.write_text(json.dumps(_clean(report), indent=2, sort_keys=False) + '\n')
+    return path

@@ -197,6 +197,10 @@ def run(args) -> int:
     for stale in ('edges.png', 'plan.svg', 'drawing.png', 'render.png', 'report.json'):
         (out / stale).unlink(missing_ok=True)
 
+    # Fast DDS moves camera-size images through shared memory only with a larger segment;
+    # set before the nodes start so they and this process share it.
+    from betty_vision import middleware
+    middleware.configure_large_images()
     hardware = 'bridge' if args.robot else 'sim'
     timings = {}
     report = {'image': str(image_path), 'hardware': hardware, 'protocol': args.protocol}

@@ -1,0 +1,82 @@
+"""`betty draw` end to end on the twin: two real face photos, one photo with no face, bad input.
+
+Each run starts the real nodes as processes (vision, planner, ik, sim) and draws in MuJoCo.
+"""
+import json
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+from betty_vision import data as vision_data
+
+BETTY = pathlib.Path(sys.prefix) / 'bin' / 'betty'
+FACES = ['default_face.png', 'grace_hopper.jpg']
+NO_FACE = 'no_face_coffee.png'
+OUTPUTS = ('edges.png', 'plan.svg', 'drawing.png', 'render.png', 'report.json')
+
+
+def betty_draw(*args, timeout_s=600):
+    return subprocess.run([str(BETTY), 'draw', *map(str, args)], capture_output=True,
+                          text=True, timeout=timeout_s)
+
+
+@pytest.fixture(scope='module', params=FACES)
+def drawn(request, tmp_path_factory):
+    out = tmp_path_factory.mktemp(pathlib.Path(request.param).stem)
+    result = betty_draw(vision_data.path(request.param), '--out', out)
+    return result, out
+
+
+def test_a_face_photo_is_drawn(drawn):
+    result, out = drawn
+    assert result.returncode == 0, result.stderr[-3000:]
+    for name in OUTPUTS:
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    report = json.loads((out / 'report.json').read_text())
+    assert report['exit']['code'] == 0
+    assert report['plan']['strokes'] > 10
+
+
+def test_the_drawing_matches_the_plan(drawn):
+    _, out = drawn
+    report = json.loads((out / 'report.json').read_text())
+    assert report['fidelity_vs_plan']['chamfer_mm'] <= 1.5, report['fidelity_vs_plan']
+
+
+def test_nothing_collides_while_drawing(drawn):
+    _, out = drawn
+    report = json.loads((out / 'report.json').read_text())
+    assert report['collisions'] == []
+
+
+def test_torques_stay_within_stall(drawn):
+    _, out = drawn
+    report = json.loads((out / 'report.json').read_text())
+    arm = [j for j in report['peak_torque'] if j.startswith('r_')]
+    assert arm, report['peak_torque']
+    for joint in arm:
+        assert 0.0 < report['peak_torque'][joint]['fraction_of_stall'] <= 1.0, joint
+
+
+def test_no_face_exits_3_and_draws_nothing(tmp_path):
+    result = betty_draw(vision_data.path(NO_FACE), '--out', tmp_path)
+    assert result.returncode == 3, result.stderr[-2000:]
+    assert 'no face' in result.stderr
+    assert not (tmp_path / 'drawing.png').exists()
+    assert json.loads((tmp_path / 'report.json').read_text())['exit']['code'] == 3
+
+
+def test_unreadable_image_exits_2(tmp_path):
+    bad = tmp_path / 'not_an_image.png'
+    bad.write_bytes(b'this is not a PNG')
+    result = betty_draw(bad, '--out', tmp_path / 'out')
+    assert result.returncode == 2
+    assert 'cannot read' in result.stderr
+
+
+def test_bad_arguments_exit_2(tmp_path):
+    assert betty_draw('--no-such-flag').returncode == 2
+    result = betty_draw('--robot', '--out', tmp_path)
+    assert result.returncode == 2 and '--port' in result.stderr

@@ -12,7 +12,7 @@ add_dependencies(betty_firmware.elf betty_limits)
 target_include_directories(betty_firmware.elf PRIVATE
   ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/port/atmega128 ${BETTY_GEN_DIR})
 target_compile_options(betty_firmware.elf PRIVATE
-  $<$<COMPILE_LANGUAGE:C>:${BETTY_WARNINGS} -ffunction-sections -fdata-sections>
+  $<$<COMPILE_LANGUAGE:C>:${BETTY_WARNINGS} -ffunction-sections -fdata-sections -fstack-usage>
   $<$<COMPILE_LANGUAGE:ASM>:-Wall -Werror>)
 target_link_options(betty_firmware.elf PRIVATE -Wl,--gc-sections
   -Wl,-Map=${CMAKE_CURRENT_BINARY_DIR}/betty_firmware.map)

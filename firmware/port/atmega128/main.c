@@ -7,7 +7,7 @@
 
 /* Stack sizes [bytes]: measured high-water marks plus margin (firmware/README.md). */
 #define STACK_IDLE 96u
-#define STACK_PC 160u
+#define STACK_PC 128u
 #define STACK_SERVO 128u
 #define STACK_TORQUE 192u
 

@@ -22,7 +22,7 @@ foreach(variant plain asan)
 endforeach()
 
 # One test file per module; each runs plain and under the sanitizers.
-set(BETTY_HOST_TESTS queue protocol dxl pid)
+set(BETTY_HOST_TESTS queue protocol dxl pid kernel tasks)
 foreach(module ${BETTY_HOST_TESTS})
   foreach(variant plain asan)
     set(exe test_${module}_${variant})

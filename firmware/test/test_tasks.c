@@ -1,0 +1,326 @@
+/*
+ * Host tests of tasks: the PC, servo and torque threads' frame handling, run step by step
+ * against fake_servos, a test double of the ten Dynamixel servos on the bus (the real bus
+ * cannot run on the host; the simavr SIL test covers the real one).
+ */
+#include <string.h>
+
+#include "check.h"
+#include "dxl.h"
+#include "kernel.h"
+#include "port.h"
+#include "port_host.h"
+#include "proto.h"
+#include "tasks.h"
+
+/* -- fake_servos: test double of the bus ----------------------------------------------- */
+typedef struct {
+    uint16_t goal[11], speed[11], pos[11], load[11];
+    uint8_t error[11];
+    uint8_t silent[11];
+    uint32_t sync_writes, reads;
+    uint8_t last_sync[DXL_SYNC_LEN];
+} fake_servos_t;
+
+static fake_servos_t fake_servos;
+
+/* The servos' side of one packet: record SYNC_WRITE goals, answer READ_DATA. */
+static void fake_servos_packet(const uint8_t *p, uint8_t n)
+{
+    if (n == DXL_SYNC_LEN && p[2] == DXL_BROADCAST_ID && p[4] == DXL_INST_SYNC_WRITE) {
+        memcpy(fake_servos.last_sync, p, n);
+        fake_servos.sync_writes++;
+        for (int i = 0; i < 10; i++) {
+            const uint8_t *r = p + 7 + 5 * i;
+            fake_servos.goal[r[0]] = (uint16_t)(r[1] | (r[2] << 8));
+            fake_servos.speed[r[0]] = (uint16_t)(r[3] | (r[4] << 8));
+            fake_servos.pos[r[0]] = fake_servos.goal[r[0]];   /* an instant servo */
+        }
+        return;
+    }
+    if (n == DXL_READ_PACKET_LEN && p[4] == DXL_INST_READ) {
+        uint8_t id = p[2], reply[DXL_STATUS_READ_LEN];
+        fake_servos.reads++;
+        if (id < 1 || id > 10 || fake_servos.silent[id]) {
+            return;
+        }
+        dxl_encode_read_status(id, fake_servos.error[id], fake_servos.pos[id], 0,
+                               fake_servos.load[id], reply);
+        for (int i = 0; i < (int)DXL_STATUS_READ_LEN; i++) {
+            queue_ring_put(&tasks_bus_rx, reply[i]);
+        }
+    }
+}
+
+/* -- helpers ---------------------------------------------------------------------------- */
+static proto_decoder_t pc_side;        /* what the PC decodes from the firmware */
+static uint32_t pc_seen;               /* bytes of port_host_pc_out already decoded */
+static proto_torque_t last_report;
+static proto_status_t last_status;
+static int reports, statuses;
+
+static void setup(void)
+{
+    port_host_reset();
+    memset(&fake_servos, 0, sizeof fake_servos);
+    for (int id = 1; id <= 10; id++) {
+        fake_servos.pos[id] = 512;
+        fake_servos.load[id] = (uint16_t)(10 * id);
+    }
+    port_host_bus_hook = fake_servos_packet;
+    kernel_init();
+    tasks_init();
+    proto_decoder_init(&pc_side, PROTO_ACCEPT_TO_PC);
+    pc_seen = 0;
+    reports = statuses = 0;
+}
+
+/* Decode what the firmware sent to the PC since the last call. */
+static void pc_read(void)
+{
+    for (; pc_seen < port_host_pc_out_len; pc_seen++) {
+        uint8_t cmd = proto_decode_byte(&pc_side, port_host_pc_out[pc_seen]);
+        if (cmd == PROTO_CMD_TORQUE) {
+            proto_parse_torque(pc_side.payload, &last_report);
+            reports++;
+        } else if (cmd == PROTO_CMD_STATUS) {
+            proto_parse_status(pc_side.payload, &last_status);
+            statuses++;
+        }
+    }
+}
+
+/* Bytes from the PC, as the USART1 RX interrupt queues them. */
+static void pc_send(const uint8_t *bytes, int n)
+{
+    for (int i = 0; i < n; i++) {
+        queue_ring_put(&tasks_pc_rx, bytes[i]);
+    }
+}
+
+/* Round robin over the task steps, time advancing step_us per step, until `reports`
+ * reaches want_reports (0: no limit) or max_steps pass. */
+static void run(int max_steps, int want_reports, uint32_t step_us)
+{
+    for (int k = 0; k < max_steps && (want_reports == 0 || reports < want_reports); k++) {
+        tasks_idle_step();
+        tasks_pc_step();
+        tasks_servo_step();
+        tasks_torque_step();
+        port_host_time += step_us * (PORT_TIME_HZ / 1000000UL);
+        pc_read();
+    }
+}
+
+/* -- tests ------------------------------------------------------------------------------ */
+static void test_sync_write_reaches_bus_clamped(void)
+{
+    uint8_t frame[PROTO_LEN_SYNC10], want[DXL_SYNC_LEN];
+    proto_sync_t s = {200, {0, 1023, 512, 600, 100, 900, 700, 500, 300, 1023}};
+
+    setup();
+    proto_encode_sync10(&s, frame);
+    pc_send(frame, sizeof frame);
+    run(50, 0, 100);
+    CHECK_EQ(fake_servos.sync_writes, 1);
+    dxl_encode_sync_write(s.pos, s.speed, want);
+    CHECK(memcmp(fake_servos.last_sync, want, DXL_SYNC_LEN) == 0);
+    for (uint8_t i = 0; i < 10; i++) {
+        uint16_t g = fake_servos.goal[i + 1];
+        CHECK(g >= dxl_limit_lo(i) && g <= dxl_limit_hi(i));   /* never past a limit */
+        CHECK_EQ(g, dxl_clamp_goal(i, s.pos[i]));
+        CHECK_EQ(fake_servos.speed[i + 1], 200);
+    }
+    CHECK_EQ(fake_servos.goal[1], dxl_limit_lo(0));            /* 0 -> the low limit */
+    CHECK_EQ(fake_servos.goal[2], dxl_limit_hi(1));            /* 1023 -> the high limit */
+    CHECK_EQ(tasks_stats.applied, 1);
+
+    /* the paper form: FF 01 19 82.. D1 -> every servo to 520 at speed 100 */
+    static const uint8_t paper[] = {0xFF, 0x01, 0x19, 0x82, 0x82, 0x82, 0x82, 0x82, 0x82,
+                                    0x82, 0x82, 0x82, 0x82, 0xD1};
+    pc_send(paper, sizeof paper);
+    run(50, 0, 100);
+    CHECK_EQ(fake_servos.sync_writes, 2);
+    CHECK_EQ(fake_servos.goal[5], 520);
+    CHECK_EQ(fake_servos.speed[5], 100);
+    CHECK_EQ(fake_servos.goal[4], 520);
+}
+
+static void test_torque_reports(void)
+{
+    setup();
+    fake_servos.load[7] = 1024 + 300;                         /* CW */
+    fake_servos.pos[3] = 450;
+    run(2000, 3, 100);
+    CHECK_EQ(reports, 3);
+    CHECK_EQ(pc_side.bad_frames, 0);
+    CHECK_EQ(last_report.seq, 2);
+    CHECK_EQ(last_report.load[6], 1024 + 300);
+    CHECK_EQ(last_report.pos[2], 450);
+    CHECK_EQ(last_report.load[0], 10);
+    /* one READ_DATA per servo per round (the 4th round may have begun) */
+    CHECK(fake_servos.reads >= 30 && fake_servos.reads <= 32);
+    /* latency = the fake time from the first READ_DATA to the report: a few steps per
+     * servo, 100 us each, so 1..10 ms */
+    CHECK(last_report.latency_us >= 1000 && last_report.latency_us <= 10000);
+    CHECK_EQ(last_report.latency_us, tasks_stats.latency_us);
+    /* adaptive: these rounds are far below the 20 ms set point, so the PID holds the
+     * slowest tick */
+    CHECK(tasks_stats.adaptive);
+    CHECK_EQ(kernel_tick_hz(), KERNEL_TICK_MIN_HZ);
+    CHECK_EQ(last_report.rate_hz, KERNEL_TICK_MIN_HZ);
+    /* STATUS after the 8th report */
+    CHECK_EQ(statuses, 0);
+    run(5000, 8, 100);
+    CHECK_EQ(reports, 8);
+    CHECK_EQ(statuses, 1);
+    CHECK_EQ(last_status.timeouts, 0);
+    CHECK_EQ(last_status.stack_faults, 0);
+    CHECK_EQ(last_status.bad_frames, 0);
+}
+
+static void test_silent_servo_and_errors(void)
+{
+    setup();
+    fake_servos.silent[4] = 1;
+    fake_servos.error[9] = DXL_ERR_OVERHEAT;
+    run(20000, 8, 100);
+    CHECK_EQ(reports, 8);
+    CHECK_EQ(last_report.pos[3], 0);                          /* silent: 0, 0 */
+    CHECK_EQ(last_report.load[3], 0);
+    CHECK_EQ(last_report.pos[4], 512);
+    CHECK_EQ(statuses, 1);
+    CHECK_EQ(last_status.timeouts, 1u << 3);                  /* bit i-1 for servo i */
+    CHECK_EQ(last_status.dxl_errors, DXL_ERR_OVERHEAT);
+    CHECK_EQ(last_status.bad_status, 8);                      /* one timeout a round */
+    /* the silent servo costs its timeout in every round's latency */
+    CHECK(last_report.latency_us >= TASKS_REPLY_TIMEOUT_US);
+}
+
+static void test_kernel_frames(void)
+{
+    uint8_t frame[PROTO_LEN_KERNEL];
+    proto_kernel_t k = {PROTO_KERNEL_FIXED, 1000};
+
+    setup();
+    proto_encode_kernel(&k, frame);
+    pc_send(frame, sizeof frame);
+    run(3000, 5, 100);
+    CHECK_EQ(tasks_stats.adaptive, 0);
+    CHECK_EQ(kernel_tick_hz(), 1000);
+    CHECK_EQ(port_host_tick_top, kernel_tick_top(1000));
+    CHECK_EQ(last_report.rate_hz, 1000);                     /* held, the PID is off */
+
+    /* rate clamped to the firmware's bounds */
+    k.rate_hz = 16000;
+    proto_encode_kernel(&k, frame);
+    pc_send(frame, sizeof frame);
+    run(3000, 7, 100);
+    CHECK_EQ(kernel_tick_hz(), KERNEL_TICK_MAX_HZ);
+
+    /* back to adaptive from 10 Hz: the PID takes over again */
+    k.mode = PROTO_KERNEL_ADAPTIVE;
+    k.rate_hz = 10;
+    proto_encode_kernel(&k, frame);
+    pc_send(frame, sizeof frame);
+    run(3000, 9, 100);
+    CHECK_EQ(tasks_stats.adaptive, 1);
+    CHECK(kernel_tick_hz() != KERNEL_TICK_MAX_HZ);
+
+    /* a bad mode byte: ignored and counted as a bad frame */
+    uint16_t hz = kernel_tick_hz();
+    k.mode = 7;
+    proto_encode_kernel(&k, frame);
+    pc_send(frame, sizeof frame);
+    run(3000, 17, 100);
+    CHECK(statuses >= 2);
+    CHECK_EQ(last_status.bad_frames, 1);
+    CHECK_EQ(tasks_stats.adaptive, 1);
+    (void)hz;
+}
+
+static void test_garbage_and_overflow(void)
+{
+    uint8_t frame[PROTO_LEN_SYNC10], junk[300];
+    proto_sync_t s = {50, {400, 400, 400, 550, 400, 400, 400, 400, 400, 400}};
+    uint32_t seed = 99;
+
+    setup();
+    /* garbage with FF in it, a frame with a wrong CK, then a good frame */
+    for (int i = 0; i < 60; i++) {
+        seed = seed * 1103515245UL + 12345UL;
+        junk[i] = (uint8_t)(seed >> 16);
+    }
+    pc_send(junk, 60);
+    proto_encode_sync10(&s, frame);
+    frame[PROTO_LEN_SYNC10 - 1] ^= 0x01;
+    pc_send((const uint8_t *)"\xFF", 1);                      /* close any open frame */
+    pc_send(frame, sizeof frame);
+    frame[PROTO_LEN_SYNC10 - 1] ^= 0x01;
+    pc_send(frame, sizeof frame);
+    run(200, 0, 100);
+    CHECK_EQ(fake_servos.goal[4], 550);                       /* the good frame applied */
+    CHECK(tasks_stats.applied >= 1);
+
+    /* flood the receive queue faster than the PC thread reads: overflow counted, and the
+     * firmware still answers a frame sent afterwards */
+    for (int i = 0; i < 300; i++) {
+        junk[i] = (uint8_t)i == 0xFF ? 0 : (uint8_t)i;
+    }
+    pc_send(junk, 300);
+    CHECK_EQ(tasks_pc_rx.overflows, 300 - TASKS_PC_RX_SIZE);
+    s.pos[3] = 560;
+    run(50, 0, 100);
+    pc_send((const uint8_t *)"\xFF", 1);
+    proto_encode_sync10(&s, frame);
+    pc_send(frame, sizeof frame);
+    run(20000, 8, 100);
+    CHECK_EQ(fake_servos.goal[4], 560);
+    CHECK_EQ(statuses, 1);
+    CHECK(last_status.bad_frames >= 1);
+    CHECK_EQ(last_status.overflows, 300 - TASKS_PC_RX_SIZE);
+}
+
+static void test_stack_fault_reported_at_once(void)
+{
+    static uint8_t st[4][64];
+    static kernel_task_t tk[4];
+
+    setup();
+    for (int i = 0; i < 4; i++) {
+        kernel_add_task(&tk[i], tasks_idle_main, st[i], sizeof st[i]);
+    }
+    run(2000, 1, 100);
+    CHECK_EQ(statuses, 0);
+    st[TASKS_SERVO][0] = 0x00;                                /* the servo task overflowed */
+    run(3, 100, 100);
+    CHECK_EQ(statuses, 1);                                    /* at once, not after 8 */
+    CHECK_EQ(last_status.stack_faults, 1u << TASKS_SERVO);
+    /* reported once, then again in every periodic STATUS */
+    run(20000, 12, 100);
+    CHECK_EQ(statuses, 2);
+    CHECK_EQ(last_status.stack_faults, 1u << TASKS_SERVO);
+}
+
+static void test_idle_led(void)
+{
+    setup();
+    for (int k = 0; k < 100; k++) {
+        tasks_idle_step();
+        port_host_time += PORT_TIME_HZ / 100u;                /* 10 ms */
+    }
+    /* one toggle per 250 ms over 1 s */
+    CHECK(port_host_led_toggles >= 3 && port_host_led_toggles <= 4);
+}
+
+int main(void)
+{
+    test_sync_write_reaches_bus_clamped();
+    test_torque_reports();
+    test_silent_servo_and_errors();
+    test_kernel_frames();
+    test_garbage_and_overflow();
+    test_stack_fault_reported_at_once();
+    test_idle_led();
+    return check_report("test_tasks");
+}

@@ -32,8 +32,8 @@ DIAG_NAME = 'face_edge_node'
 
 class FaceEdgeNode(Node):
 
-    def __init__(self):
-        super().__init__('face_edge_node')
+    def __init__(self, **kwargs):
+        super().__init__('face_edge_node', **kwargs)
         for name, default in params.FACE_EDGE_DEFAULTS.items():
             self.declare_parameter(name, default)
         self.settings = params.face_edge_configs(self._param_values())

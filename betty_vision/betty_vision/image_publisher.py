@@ -4,7 +4,7 @@ Parameters: source ('' = the bundled face photo, a file, a folder, or a webcam i
 as '0'), rate_hz, topic (default /camera/image_raw; /betty/face_image for one drawing),
 frame_id, once (publish a single image, as soon as a subscriber is matched, then keep
 running idle). A source that cannot be opened or read is logged and reported on
-/diagnostics (ERROR); the node keeps running. SensorData QoS.
+/diagnostics (ERROR, repeated every second while it lasts); the node keeps running. SensorData QoS.
 Thin ROS adapter; reading lives in image_source, conversion in image_msg.
 """
 from diagnostic_msgs.msg import DiagnosticArray
@@ -24,8 +24,8 @@ DIAG_NAME = 'image_publisher'
 
 class ImagePublisher(Node):
 
-    def __init__(self):
-        super().__init__('image_publisher')
+    def __init__(self, **kwargs):
+        super().__init__('image_publisher', **kwargs)
         self.declare_parameter('source', '')
         self.declare_parameter('rate_hz', 1.0)
         self.declare_parameter('topic', '/camera/image_raw')
@@ -42,6 +42,8 @@ class ImagePublisher(Node):
         self.image_pub = self.create_publisher(Image, self.topic, qos_profile_sensor_data)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         spec = self.get_parameter('source').value
+        self.source_error = None
+        self.last_error_report_s = None
         try:
             self.source = image_source.open_source(spec)
             self.get_logger().info(f'publishing {self.source.kind} {spec or "(bundled face)"!r}'
@@ -49,17 +51,25 @@ class ImagePublisher(Node):
                                    f'{" (once)" if self.once else ""}')
         except (image_source.SourceError, FileNotFoundError) as exc:
             self.source = None
-            self._fail(f'cannot open source {spec!r}: {exc}')
+            self.source_error = f'cannot open source {spec!r}: {exc}'
+            self._fail(self.source_error)
         self.timer = self.create_timer(1.0 / rate_hz, self._tick)
 
-    def _fail(self, text):
-        self.get_logger().error(text)
+    def _fail(self, text, log=True):
+        if log:
+            self.get_logger().error(text)
         status = diagnostics.status(f'{DIAG_NAME}: source', diagnostics.ERROR, text,
                                     {'topic': self.topic})
         self.diag_pub.publish(diagnostics.array(self.get_clock().now().to_msg(), [status]))
 
     def _tick(self):
-        if self.source is None or (self.once and self.published):
+        if self.source is None:
+            now_s = self.get_clock().now().nanoseconds * 1e-9
+            if self.last_error_report_s is None or now_s - self.last_error_report_s >= 1.0:
+                self.last_error_report_s = now_s
+                self._fail(self.source_error, log=False)      # keep /diagnostics informed
+            return
+        if self.once and self.published:
             return
         if self.once and self.image_pub.get_subscription_count() == 0:
             return          # best-effort QoS: a single image needs a listener first

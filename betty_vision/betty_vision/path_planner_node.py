@@ -55,8 +55,8 @@ def path_message(points_m: np.ndarray, stamp, frame_id: str = FRAME) -> Path:
 
 class PathPlannerNode(Node):
 
-    def __init__(self):
-        super().__init__('path_planner_node')
+    def __init__(self, **kwargs):
+        super().__init__('path_planner_node', **kwargs)
         for name, value in params.PLANNER_DEFAULTS.items():
             self.declare_parameter(name, value)
         self.model = default_model()

@@ -48,3 +48,95 @@ def no_face_photos(coffee):
 def make_frame():
     """frame_640x480 as a fixture (test modules cannot import conftest under importlib)."""
     return frame_640x480
+
+
+# -- ROS rig for the node tests ---------------------------------------------------------------
+@pytest.fixture(scope='session')
+def ros_context():
+    """A private rclpy context for this package's node tests (other packages' tests may
+    init the default context; a private one never collides with them)."""
+    import rclpy
+
+    from betty_vision import middleware
+    middleware.configure_large_images()
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    yield context
+    context.try_shutdown()
+
+
+class Rig:
+    """The node under test plus a probe node, spun together by one executor."""
+
+    def __init__(self, context, node):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        self.node = node
+        self.probe = rclpy.create_node(f'probe_{node.get_name()}', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.executor.add_node(self.probe)
+
+    def spin_until(self, condition, timeout_s=5.0) -> bool:
+        import time
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if condition():
+                return True
+            self.executor.spin_once(timeout_sec=0.05)
+        return condition()
+
+    def spin_for(self, duration_s):
+        self.spin_until(lambda: False, duration_s)
+
+    def close(self):
+        self.executor.shutdown()
+        self.probe.destroy_node()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def make_rig(ros_context):
+    rigs = []
+
+    def make(node_class, **params):
+        from rclpy.parameter import Parameter
+        node = node_class(context=ros_context,
+                          parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+        rig = Rig(ros_context, node)
+        rigs.append(rig)
+        return rig
+
+    yield make
+    for rig in rigs:
+        rig.close()
+
+
+def run_node_and_interrupt(module: str, *ros_args, up_s: float = 3.0):
+    """Start `python -m module` as a process, SIGINT it after up_s; -> (rc, seconds, output)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    cmd = [sys.executable, '-m', module]
+    if ros_args:
+        cmd += ['--ros-args', *ros_args]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            env=dict(os.environ), text=True)
+    time.sleep(up_s)
+    assert proc.poll() is None, proc.communicate()[0]
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    try:
+        out, _ = proc.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+        return None, time.monotonic() - t0, out
+    return proc.returncode, time.monotonic() - t0, out
+
+
+@pytest.fixture(scope='session')
+def interrupt_node():
+    return run_node_and_interrupt

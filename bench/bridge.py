@@ -72,12 +72,32 @@ def limits(proto, simavr_byte_s):
 
 def simavr_byte_s(pc_log):
     """The harness's byte time on the PC link: the smallest gap between arriving bytes."""
-    arrivals = [c for c, d, _ in simavr_harness.read_pc_log(pc_log) if d == 'pc>fw']
+    arrivals = [c for c, d, _ in read_pc_log(pc_log) if d == 'pc>fw']
     gaps = np.diff(arrivals)
     gaps = gaps[gaps > 0]
     if not gaps.size:
         return SIMAVR_BYTE_CYCLES / F_CPU
     return float(np.min(gaps)) / F_CPU
+
+
+def whole_lines(path):
+    """A copy of a harness log holding only its whole lines.
+
+    The harness keeps logging after a `flush`, so the file may end in a line cut in half
+    by its stdio buffer.
+    """
+    text = pathlib.Path(path).read_text()
+    copy = pathlib.Path(path).with_suffix('.whole')
+    copy.write_text(text[:text.rfind('\n') + 1])
+    return copy
+
+
+def read_bus_log(path):
+    return simavr_harness.read_bus_log(whole_lines(path))
+
+
+def read_pc_log(path):
+    return simavr_harness.read_pc_log(whole_lines(path))
 
 
 def bus_sync_writes(packets):
@@ -140,18 +160,34 @@ class Probe:
 
 
 def start_bridge(sim_port, tmp, name, **params):
-    # pace writes to the harness's byte time, as one would to a real adapter's
-    bits = SIMAVR_BYTE_CYCLES / F_CPU * BAUD
-    p = {'port': sim_port, 'bits_per_byte': bits, 'diagnostics_period_s': 0.5}
+    # pace writes to simavr's 11-bit byte, a little slower than its line (measured below):
+    # pacing faster than the line would let a backlog grow in the harness's buffer
+    p = {'port': sim_port, 'bits_per_byte': float(BITS_SIMAVR_AT_57600),
+         'diagnostics_period_s': 0.5}
     p.update(params)
     proc = graph.NodeProcess('betty_bridge', 'bridge_node', params=p, log_dir=tmp / name)
     return proc.start()
 
 
-def pan_goal(q_rad, proto):
-    q = M.pose('home').copy()
-    q[PAN] = q_rad
-    return protocol.quantize(proto, units.goal_positions(M, q))[PAN]
+def pc_sync_writes(pc_rows, cpb):
+    """[(first byte onto the wire, last byte readable, SyncWrite)] of the PC -> firmware log.
+
+    The log's cycle of a byte is when the firmware can read it, one byte time after it went
+    onto the line.
+    """
+    arriving = [(c, b) for c, d, b in pc_rows if d == 'pc>fw']
+    dec = protocol.StreamDecoder(protocol.TO_FIRMWARE)
+    out = []
+    for i, (c, b) in enumerate(arriving):
+        for frame, raw in dec.feed_raw(bytes([b])):
+            if isinstance(frame, protocol.SyncWrite):
+                out.append((arriving[i - len(raw) + 1][0] - cpb, c, frame))
+    return out
+
+
+def goal_position(k):
+    """A head-pan goal unique over 100 commands, on the paper form's 4-unit grid."""
+    return 300 + 4 * (k % 100)
 
 
 def measure_rate(sim, probe, tmp, proto, duration_s, bus_log, pc_log):
@@ -166,97 +202,112 @@ def measure_rate(sim, probe, tmp, proto, duration_s, bus_log, pc_log):
         c1 = sim.flush_logs()
     finally:
         bridge.stop()
-    writes = [c for c, _ in bus_sync_writes(simavr_harness.read_bus_log(bus_log)) if c0 <= c < c1]
-    bus_hz = len(writes) / ((c1 - c0) / F_CPU)
-    pc_bytes = [c for c, d, _ in simavr_harness.read_pc_log(pc_log)
-                if d == 'pc>fw' and c0 <= c < c1]
-    lim = limits(proto, simavr_byte_s(pc_log))
-    return {'protocol': proto, 'asked_hz': 1000.0, 'bus_sync_writes': len(writes),
-            'sim_window_s': (c1 - c0) / F_CPU, 'achieved_bus_hz': bus_hz,
-            'pc_link_bytes_per_s': len(pc_bytes) / ((c1 - c0) / F_CPU),
-            'pct_of_nominal_limit': 100.0 * bus_hz / lim['nominal_limit_hz'],
-            'pct_of_simavr_limit': 100.0 * bus_hz / lim['simavr_limit_hz'], **lim}
+    window_s = (c1 - c0) / F_CPU
+    cpb_s = simavr_byte_s(pc_log)
+    link = [f for f in pc_sync_writes(read_pc_log(pc_log), round(cpb_s * F_CPU))
+            if c0 <= f[0] and f[1] < c1]
+    bus = [c for c, _ in bus_sync_writes(read_bus_log(bus_log)) if c0 <= c < c1]
+    lim = limits(proto, cpb_s)
+    link_hz = len(link) / window_s
+    bus_hz = len(bus) / window_s
+    return {'protocol': proto, 'asked_hz': 1000.0, 'sim_window_s': window_s,
+            'link_sync_writes': len(link), 'link_hz': link_hz,
+            'link_pct_of_nominal_limit': 100.0 * link_hz / lim['nominal_limit_hz'],
+            'link_pct_of_simavr_limit': 100.0 * link_hz / lim['simavr_limit_hz'],
+            'bus_sync_writes': len(bus), 'bus_hz': bus_hz,
+            'bus_pct_of_simavr_limit': 100.0 * bus_hz / lim['simavr_limit_hz'], **lim}
 
 
-def measure_latency(sim, probe, tmp, proto, duration_s, bus_log, kernel_tick_hz):
-    name = f'latency_{proto}_{kernel_tick_hz or "pid"}'
-    bridge = start_bridge(sim.port, tmp, name, protocol=proto, rate_hz=50.0,
-                          kernel_tick_hz=kernel_tick_hz, command_speed_rad_s=2.0)
+def measure_latency(sim, probe, tmp, proto, duration_s, bus_log, pc_log, kernel_tick_hz,
+                    direct=False):
+    """Commands with unique head-pan goals; each traced to the PC link and to the bus.
+
+    direct=False: /betty/joint_command -> bridge_node (a process, streaming at 50 Hz)
+    direct=True:  this script writes the SYNC_WRITE into the pty itself (the anchor)
+    """
     clock = ClockMap(sim)
-    sent = []                                   # (wall time, goal)
+    sent = []                                   # (wall time, goal position)
+    bridge = port = None
+    if direct:
+        port = sim.serial(timeout=0.005)
+        port.write(protocol.encode_kernel(protocol.KERNEL_MODE_FIXED, kernel_tick_hz))
+        time.sleep(0.3)
+    else:
+        bridge = start_bridge(sim.port, tmp, f'latency_{proto}_{kernel_tick_hz}',
+                              protocol=proto, rate_hz=50.0, kernel_tick_hz=kernel_tick_hz,
+                              command_speed_rad_s=2.0)
     try:
-        if not probe.wait_for_states(30.0):
+        if bridge is not None and not probe.wait_for_states(30.0):
             raise RuntimeError(f'no /joint_states from bridge_node: {bridge.log_text()[-1500:]}')
         probe.spin(0.5)
-        targets = (0.15, -0.15)
+        home = units.goal_positions(M, M.pose('home'))
         end = time.monotonic() + duration_s
         k = 0
         while time.monotonic() < end:
             clock.sample()
-            q = targets[k % 2]
-            msg = JointState()
-            msg.name = ['head_pan']
-            msg.position = [q]
-            t = time.monotonic()
-            probe.cmd_pub.publish(msg)
-            sent.append((t, pan_goal(q, proto)))
+            goal = goal_position(k)
+            if direct:
+                pos = home.copy()
+                pos[PAN] = goal
+                frame = protocol.encode_sync(proto, pos, 100)
+                t = time.monotonic()
+                port.write(frame)
+            else:
+                msg = JointState()
+                msg.name = ['head_pan']
+                msg.position = [float(M.position_to_rad([goal] * 10)[PAN])]
+                t = time.monotonic()
+                probe.cmd_pub.publish(msg)
+            sent.append((t, goal))
             k += 1
-            probe.spin(0.05 + 0.013 * (k % 5))  # not locked to the 50 Hz stream
+            wait_s = 0.05 + 0.013 * (k % 5)     # not locked to the 50 Hz stream
+            if direct:
+                time.sleep(wait_s)
+                port.read(4096)
+            else:
+                probe.spin(wait_s)
             clock.sample()
         sim.flush_logs()
     finally:
-        bridge.stop()
+        if bridge is not None:
+            bridge.stop()
+        if port is not None:
+            port.close()
+    path = ('write() into the pty (anchor, no ROS)' if direct
+            else '/betty/joint_command -> bridge_node')
     return {'protocol': proto, 'kernel_tick_hz': kernel_tick_hz or 'adaptive (PID)',
-            'path': 'joint_command -> bridge_node -> pty -> firmware -> bus',
-            **_latencies(sent, clock, bus_log)}
+            'path': path, **_latencies(sent, clock, bus_log, pc_log)}
 
 
-def measure_direct_latency(sim, proto, duration_s, bus_log):
-    """The anchor: frames written straight into the pty, write() -> bus first byte."""
-    clock = ClockMap(sim)
-    sent = []
-    with sim.serial(timeout=0.01) as port:
-        port.write(protocol.encode_kernel(protocol.KERNEL_MODE_FIXED, 1000))
-        time.sleep(0.3)
-        targets = (0.15, -0.15)
-        end = time.monotonic() + duration_s
-        k = 0
-        while time.monotonic() < end:
-            clock.sample()
-            q = M.pose('home').copy()
-            q[PAN] = targets[k % 2]
-            pos = units.goal_positions(M, q)
-            frame = protocol.encode_sync(proto, pos, 100)
-            t = time.monotonic()
-            port.write(frame)
-            sent.append((t, protocol.quantize(proto, pos)[PAN]))
-            k += 1
-            time.sleep(0.05 + 0.013 * (k % 5))
-            port.read(4096)
-            clock.sample()
-        sim.flush_logs()
-    return {'protocol': proto, 'kernel_tick_hz': 1000,
-            'path': 'write() into the pty -> firmware -> bus (anchor, no ROS)',
-            **_latencies(sent, clock, bus_log)}
-
-
-def _latencies(sent, clock, bus_log):
-    writes = bus_sync_writes(simavr_harness.read_bus_log(bus_log))
-    walls = [(clock.wall(c), goals[PAN]) for c, goals in writes]
-    lat_ms = []
-    missed = 0
-    for (t, goal), nxt in zip(sent, sent[1:] + [(float('inf'), None)]):
-        hit = next((w for w, g in walls if t < w < nxt[0] + 0.5 and g == goal), None)
-        if hit is None:
-            missed += 1
-        else:
-            lat_ms.append((hit - t) * 1e3)
-    if not lat_ms:
-        return {'commands': len(sent), 'missed': missed}
-    return {'commands': len(sent), 'missed': missed,
-            'median_ms': statistics.median(lat_ms), 'p90_ms': float(np.percentile(lat_ms, 90)),
-            'min_ms': min(lat_ms), 'max_ms': max(lat_ms),
-            'clock_map_uncertainty_ms': clock.uncertainty_ms()}
+def _latencies(sent, clock, bus_log, pc_log):
+    cpb_s = simavr_byte_s(pc_log)
+    link = pc_sync_writes(read_pc_log(pc_log), round(cpb_s * F_CPU))
+    bus = bus_sync_writes(read_bus_log(bus_log))
+    rows = {'to_wire_ms': [], 'wire_ms': [], 'firmware_ms': [], 'total_ms': []}
+    on_link = on_bus = 0
+    for t, goal in sent:
+        first = next((f for f in link if f[2].positions[PAN] == goal
+                      and clock.wall(f[0]) > t - 0.5), None)
+        if first is None:
+            continue
+        on_link += 1
+        c_start, c_end, _ = first
+        rows['to_wire_ms'].append((clock.wall(c_start) - t) * 1e3)
+        rows['wire_ms'].append((c_end - c_start) / F_CPU * 1e3)
+        c_bus = next((c for c, g in bus if g[PAN] == goal and c > c_end), None)
+        if c_bus is None:
+            continue
+        on_bus += 1
+        rows['firmware_ms'].append((c_bus - c_end) / F_CPU * 1e3)
+        rows['total_ms'].append((clock.wall(c_bus) - t) * 1e3)
+    out = {'commands': len(sent), 'on_link': on_link, 'on_bus': on_bus,
+           'clock_map_uncertainty_ms': clock.uncertainty_ms()}
+    for key, values in rows.items():
+        if values:
+            out[key] = {'median': statistics.median(values),
+                        'p90': float(np.percentile(values, 90)),
+                        'min': min(values), 'max': max(values)}
+    return out
 
 
 def main(argv=None):
@@ -278,11 +329,11 @@ def main(argv=None):
         try:
             with simavr_harness.SimavrHarness(bus_log=bus_log, pc_log=pc_log) as sim:
                 for proto in ('paper8', 'full10'):
-                    lats.append(measure_direct_latency(sim, proto, args.duration_s, bus_log))
-                    lats.append(measure_latency(sim, probe, tmp, proto, args.duration_s,
-                                                bus_log, 1000))
+                    for direct in (True, False):
+                        lats.append(measure_latency(sim, probe, tmp, proto, args.duration_s,
+                                                    bus_log, pc_log, 1000, direct))
                 lats.append(measure_latency(sim, probe, tmp, 'paper8', args.duration_s,
-                                            bus_log, 0))
+                                            bus_log, pc_log, 0))
                 for proto in ('paper8', 'full10'):
                     rates.append(measure_rate(sim, probe, tmp, proto, args.duration_s, bus_log,
                                               pc_log))
@@ -292,31 +343,37 @@ def main(argv=None):
             rclpy.shutdown()
 
     print('\nSYNC_WRITE rate, bridge_node asked for 1000 Hz (firmware tick 1000 Hz)')
-    print(f'{"protocol":8} {"bytes":>5} {"bus Hz":>8} {"nominal limit":>14} {"% nominal":>10} '
-          f'{"11 bit limit":>13} {"simavr limit":>13} {"% simavr":>9}')
+    print(f'{"protocol":8} {"bytes":>5} {"link Hz":>8} {"nominal":>8} {"%":>6} '
+          f'{"11-bit":>7} {"simavr":>7} {"%":>6} {"bus Hz":>7}')
     for r in rates:
-        print(f'{r["protocol"]:8} {r["frame_bytes"]:5d} {r["achieved_bus_hz"]:8.1f} '
-              f'{r["nominal_limit_hz"]:14.1f} {r["pct_of_nominal_limit"]:9.1f}% '
-              f'{r["eleven_bit_limit_hz"]:13.1f} '
-              f'{r["simavr_limit_hz"]:13.1f} {r["pct_of_simavr_limit"]:8.1f}%')
+        print(f'{r["protocol"]:8} {r["frame_bytes"]:5d} {r["link_hz"]:8.1f} '
+              f'{r["nominal_limit_hz"]:8.1f} {r["link_pct_of_nominal_limit"]:5.1f}% '
+              f'{r["eleven_bit_limit_hz"]:7.1f} {r["simavr_limit_hz"]:7.1f} '
+              f'{r["link_pct_of_simavr_limit"]:5.1f}% {r["bus_hz"]:7.1f}')
     if rates:
-        r = rates[0]
-        print(f'(byte time: nominal 173.6 us, 11 bits at 57600 {1e6 * 11 / BAUD:.1f} us, '
-              f'simavr measured {r["simavr_byte_us"]:.1f} us)')
+        print(f'link Hz: SYNC_WRITE frames arriving at the firmware\'s UART per simulated '
+              f'second; bus Hz: Dynamixel SYNC_WRITEs the firmware puts on the bus.\n'
+              f'byte time: nominal 173.6 us (10 bits), 11 bits at 57600 {1e6 * 11 / BAUD:.1f}'
+              f' us, simavr measured {rates[0]["simavr_byte_us"]:.1f} us')
     wire = {p: limits(p, SIMAVR_BYTE_CYCLES / F_CPU) for p in FRAME_BYTES}
-    print('\ncommand -> bus latency [ms] (one frame on the wire: ' + ', '.join(
-        f'{p} {w["nominal_frame_ms"]:.2f} nominal / {w["simavr_frame_ms"]:.2f} simavr'
-        for p, w in wire.items()) + ')')
-    print(f'{"protocol":8} {"tick":>15} {"n":>4} {"miss":>4} {"median":>7} {"p90":>7} '
-          f'{"min":>6} {"max":>7}  path')
+    print('\ncommand -> bus latency, medians [ms] (p90 in brackets); one frame on the wire: '
+          + ', '.join(f'{p} {w["nominal_frame_ms"]:.2f} nominal / {w["simavr_frame_ms"]:.2f} '
+                      'simavr' for p, w in wire.items()))
+    print(f'{"protocol":8} {"tick":>14} {"n":>3} {"link":>4} {"bus":>4} {"to wire":>13} '
+          f'{"wire":>6} {"firmware":>14} {"total":>14}  path')
+
+    def cell(r, key, width):
+        v = r.get(key)
+        return f'{v["median"]:6.2f} ({v["p90"]:5.1f})'.rjust(width) if v else '-'.rjust(width)
+
     for r in lats:
-        if 'median_ms' not in r:
-            print(f'{r["protocol"]:8} {str(r["kernel_tick_hz"]):>15} {r["commands"]:4d} '
-                  f'{r["missed"]:4d}   (no command reached the bus)  {r["path"]}')
-            continue
-        print(f'{r["protocol"]:8} {str(r["kernel_tick_hz"]):>15} {r["commands"]:4d} '
-              f'{r["missed"]:4d} {r["median_ms"]:7.2f} {r["p90_ms"]:7.2f} {r["min_ms"]:6.2f} '
-              f'{r["max_ms"]:7.2f}  {r["path"]}')
+        wire_ms = r.get('wire_ms', {}).get('median')
+        print(f'{r["protocol"]:8} {str(r["kernel_tick_hz"]):>14} {r["commands"]:3d} '
+              f'{r["on_link"]:4d} {r["on_bus"]:4d} {cell(r, "to_wire_ms", 13)} '
+              f'{wire_ms if wire_ms is None else round(wire_ms, 2)!s:>6} '
+              f'{cell(r, "firmware_ms", 14)} {cell(r, "total_ms", 14)}  {r["path"]}')
+    print('to wire: command -> its first byte on the PC line; wire: the frame on the line; '
+          'firmware: last byte -> bus SYNC_WRITE start')
     out = {'bench': 'bridge', 'host': platform.node(), 'python': platform.python_version(),
            'duration_s': args.duration_s, 'baud': BAUD,
            'targets': {'rate_pct_of_link_limit': 90.0, 'median_latency_ms': 5.0},

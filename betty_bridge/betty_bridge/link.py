@@ -9,8 +9,9 @@ No rclpy. `SerialLink` owns the port; nothing it does blocks the caller:
 * a writer thread sends frames. SYNC_WRITE goes through a one-frame "latest" slot: a newer
   frame supersedes one not yet written (a stale goal is worth nothing), and the count of
   superseded frames says the link was asked for more than it carries. Other frames
-  (KERNEL) queue in order. Writes are paced to the line rate (bytes x bits_per_byte / baud)
-  so no backlog builds in OS buffers, where it would only add latency.
+  (KERNEL) queue in order. Writes are paced to the line rate (bytes x bits_per_byte / baud),
+  at most one frame ahead of the line, so no backlog builds in OS buffers, where it would
+  only add latency.
 """
 from __future__ import annotations
 
@@ -209,7 +210,8 @@ class SerialLink:
         return 'stopped'
 
     def _write_loop(self) -> None:
-        next_free_s = 0.0
+        line_free_s = 0.0     # when the line will have sent everything written so far
+        ahead_s = 0.0         # the time one frame takes: how far ahead of the line we write
         while not self._stop.is_set():
             with self._lock:
                 while (not self._stop.is_set()
@@ -217,8 +219,11 @@ class SerialLink:
                     self._wake.wait(0.5)
                 if self._stop.is_set():
                     return
-            wait_s = next_free_s - time.monotonic()
-            if wait_s > 0:           # pace to the line: a newer frame may arrive meanwhile
+            # Pace to the line, one frame ahead: the next frame is written while the last is
+            # still going out, so wake-up jitter never leaves the line idle, and no more than
+            # one frame ever waits in OS buffers. A newer frame may arrive meanwhile.
+            wait_s = line_free_s - ahead_s - time.monotonic()
+            if wait_s > 0:
                 self._stop.wait(wait_s)
             with self._lock:
                 ser = self._ser
@@ -243,7 +248,8 @@ class SerialLink:
             self.last_write_s = now
             self.frames_written += 1
             self.bytes_written += len(frame)
-            next_free_s = max(now, next_free_s) + len(frame) * self.byte_time_s()
+            ahead_s = len(frame) * self.byte_time_s()
+            line_free_s = max(now, line_free_s) + ahead_s
 
 
 def _cancel(ser) -> None:

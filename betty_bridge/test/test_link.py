@@ -75,7 +75,8 @@ def test_unplug_and_replug_reconnects_and_reads_again(fake_firmware):
 
 
 def test_latest_frame_supersedes_an_unsent_one():
-    # a 300 baud link carries one 25-byte frame in 0.83 s: newer frames wait in the slot
+    # A 300 baud link carries one 25-byte frame in 0.83 s. The writer stays one frame ahead
+    # of the line: the second frame goes at once, later ones wait in the one-frame slot.
     got = []
     lk = link.SerialLink('loop://', baud=300, accept=p.TO_FIRMWARE, write_timeout_s=2.0,
                          on_frames=lambda f, t: got.extend(f))
@@ -85,13 +86,15 @@ def test_latest_frame_supersedes_an_unsent_one():
         frames = [p.encode_sync_write_full([500 + i] * 10, 10) for i in range(5)]
         assert lk.send(frames[0])
         assert wait_for(lambda: lk.frames_written == 1)
+        assert lk.send(frames[1])
+        assert wait_for(lambda: lk.frames_written == 2)
         t0 = time.monotonic()
-        for f in frames[1:]:
+        for f in frames[2:]:
             assert lk.send(f)
         assert time.monotonic() - t0 < 0.2        # send() never waits for the line
-        assert wait_for(lambda: len(got) == 2, 3.0)
-        assert [f.positions[0] for f in got] == [500, 504]   # 501..503 superseded
-        assert lk.superseded == 3
+        assert wait_for(lambda: len(got) == 3, 3.0)
+        assert [f.positions[0] for f in got] == [500, 501, 504]   # 502, 503 superseded
+        assert lk.superseded == 2
     finally:
         lk.stop()
 

@@ -136,7 +136,14 @@ def plan(points_m, q_start=None, params: TimingParams = TimingParams(), arm: str
     if pts.shape[0] == 0:
         raise PlanError(0, (np.nan,) * 3, 'EMPTY', 'the path has no poses')
     home = c.home_rad
-    q0 = home if q_start is None else np.asarray(q_start, dtype=float).reshape(3)
+    if q_start is None:
+        q0 = home
+    else:
+        q0 = np.asarray(q_start, dtype=float).reshape(3)
+        if not np.isfinite(q0).all():
+            raise ValueError(f'q_start must be finite, got {q0}')
+        # a measured start pose may sit a hair outside a limit: start from the limit
+        q0 = np.clip(q0, c.limits_rad[:, 0], c.limits_rad[:, 1])
 
     # -- 1. every input pose on its own: finite, not below the sheet, reachable ------------
     bad_finite = ~np.isfinite(pts).all(axis=1)
@@ -277,3 +284,9 @@ def _accel_passes(v_cap, ds, accel) -> np.ndarray:
         if v[i] > lim:
             v[i] = lim
     return np.array(v)
+
+
+def estimate_duration_s(points_m, q_start=None, params: TimingParams = TimingParams(),
+                        arm: str = 'right', model=None) -> float:
+    """Drawing time [s] of a path, start pose to home (`plan(...).duration_s`)."""
+    return plan(points_m, q_start, params, arm, model).duration_s

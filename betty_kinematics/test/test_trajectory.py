@@ -119,6 +119,10 @@ def test_approach_from_the_start_pose_and_return_home():
     traj = tr.plan(squares(), q_start=q_start)
     np.testing.assert_array_equal(traj.q_rad[0], q_start)
     np.testing.assert_array_equal(traj.q_rad[-1], bk.chain().home_rad)
+    # a measured start a hair outside a limit starts from the limit
+    lim = bk.chain().limits_rad
+    off = tr.plan(squares(), q_start=[-1.2, lim[1, 0] - 1e-4, -1.0])
+    assert off.q_rad[0, 1] == lim[1, 0]
     assert traj.leg[0] == -1 and traj.leg[-1] == len(squares()) - 1
     assert not traj.pen_down[0] and not traj.pen_down[-1]
     # the approach and the return are straight lines too
@@ -147,6 +151,7 @@ def test_duration_matches_the_drawn_length_at_pen_speed():
     ramp_s = P.pen_speed_m_s / P.accel_m_s2                   # accelerate + decelerate
     assert drawing_s == pytest.approx(0.1 / P.pen_speed_m_s + ramp_s, rel=1e-3)
     assert traj.duration_s > drawing_s
+    assert tr.estimate_duration_s(line) == traj.duration_s
 
 
 def test_portrait_sized_path_gives_a_sane_point_count():

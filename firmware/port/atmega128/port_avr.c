@@ -5,6 +5,7 @@
  */
 #include <avr/interrupt.h>
 #include <avr/io.h>
+#include <stddef.h>
 
 #include "kernel.h"
 #include "port.h"
@@ -16,6 +17,9 @@
 _Static_assert(PORT_UBRR(PORT_BUS_BAUD) <= 4095UL, "bus baud rate out of UBRR range");
 _Static_assert(PORT_UBRR(PORT_PC_BAUD) <= 4095UL, "PC baud rate out of UBRR range");
 _Static_assert(F_CPU / 8UL == PORT_TIME_HZ, "time base must be F_CPU / 8 (Timer3 clk/8)");
+/* switch.S reads the TCB at fixed offsets */
+_Static_assert(offsetof(kernel_task_t, sp) == 0, "switch.S expects TCB.sp at offset 0");
+_Static_assert(offsetof(kernel_task_t, next) == 2, "switch.S expects TCB.next at offset 2");
 
 /* Timer1 clock select for KERNEL_TICK_PRESCALE (clk/64: CS11 | CS10). */
 #if KERNEL_TICK_PRESCALE == 64
@@ -65,14 +69,15 @@ void port_init(void)
     TCCR3B = _BV(CS31);
     ETIMSK |= _BV(TOIE3);
 
-    /* Timer1: the tick, CTC on OCR1A (mode 4), clk / 64; started by kernel_start */
+    /* Timer1: the tick, CTC on OCR1A (mode 4), clk / 64. The compare value is written
+     * once the mode is set and the clock runs (simavr ignores OCR writes before); any
+     * match meanwhile is cleared, and interrupts stay off until the first task starts. */
     TCCR1A = 0;
-    TCCR1B = _BV(WGM12);
-    TCNT1 = 0;
+    TCCR1B = _BV(WGM12) | PORT_TICK_CS;
     OCR1A = kernel_tick_top(KERNEL_TICK_START_HZ);
+    TCNT1 = 0;
     TIFR = _BV(OCF1A);
     TIMSK |= _BV(OCIE1A);
-    TCCR1B = _BV(WGM12) | PORT_TICK_CS;
 }
 
 uint8_t port_irq_save(void)

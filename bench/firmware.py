@@ -20,6 +20,7 @@ interrupt response, so switch costs are given as simavr's count + 4 (the hardwar
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import pathlib
 import re
@@ -52,8 +53,11 @@ TIMER_VECTORS = {9: 'TIMER2_COMP', 10: 'TIMER2_OVF', 12: 'TIMER1_COMPA',
                  13: 'TIMER1_COMPB', 14: 'TIMER1_OVF', 15: 'TIMER0_COMP', 16: 'TIMER0_OVF',
                  24: 'TIMER1_COMPC', 26: 'TIMER3_COMPA', 27: 'TIMER3_COMPB',
                  28: 'TIMER3_COMPC', 29: 'TIMER3_OVF'}
+COMPARE_VECTORS = (9, 12, 13, 15, 24, 26, 27, 28)
 SELFTEST_VECTOR = 12
 READ_DATA = 0x02
+SERVO_COUNT = 10
+DEFAULT_SECONDS = {10: 12.0, 100: 4.0, 1000: 2.0}
 SYNC_WRITE = 0x83
 
 
@@ -123,6 +127,21 @@ def measure_floor(workdir: pathlib.Path) -> dict:
     return stats(costs)
 
 
+def sync_positions(k: int) -> list:
+    """Goals of the k-th SYNC_WRITE: servo 1 (head pan, 239..785) unique per frame."""
+    return [300 + (7 * k) % 400] + [512] * (SERVO_COUNT - 1)
+
+
+def on_bus(sim, bus_log, goal1) -> bool:
+    """Has a bus SYNC_WRITE carried servo 1's goal `goal1` yet?"""
+    sim.flush_logs()
+    for p in simavr_harness.read_bus_log(bus_log):
+        if (p.direction == 'fw>bus' and len(p.data) >= 10 and p.data[4] == SYNC_WRITE
+                and p.data[8] | (p.data[9] << 8) == goal1):
+            return True
+    return False
+
+
 def run_fixed_rate(elf, rate_hz, seconds, vector, workdir: pathlib.Path) -> dict:
     """One harness run at a fixed tick: switches, SYNC_WRITE path, torque reports."""
     bus_log = workdir / f'bus_{rate_hz}.log'
@@ -132,18 +151,22 @@ def run_fixed_rate(elf, rate_hz, seconds, vector, workdir: pathlib.Path) -> dict
         elf, realtime=False, time_limit_s=seconds, bus_log=bus_log, pc_log=pc_log,
         switch_log=sw_log if vector else None, switch_vector=vector)
     sim.start()
-    positions = [[512] * 10, [520] * 10]
     with sim.serial(timeout=0.02) as port:
         port.write(protocol.encode_kernel(protocol.KERNEL_MODE_FIXED, rate_hz))
         k = 0
+        # one SYNC_WRITE in flight: the next goes out once the last reached the bus (or
+        # after 2 s of wall time), so the figure is the latency, not a queue's backlog
         while sim.alive:
             try:
-                port.read(4096)  # drain: the reports are decoded from the PC log
-                port.write(protocol.encode_sync_write_full(positions[k % 2], 300))
-            except (OSError, SerialException):
+                port.write(protocol.encode_sync_write_full(sync_positions(k), 300))
+                deadline = time.monotonic() + 2.0
+                while sim.alive and time.monotonic() < deadline:
+                    port.read(4096)  # drain: the reports are decoded from the PC log
+                    if on_bus(sim, bus_log, sync_positions(k)[0]):
+                        break
+            except (OSError, SerialException, simavr_harness.HarnessError):
                 break            # the harness reached its time limit and closed the pty
             k += 1
-            time.sleep(0.05)
     sim.wait(30)
 
     rows = simavr_harness.read_pc_log(pc_log)
@@ -154,26 +177,37 @@ def run_fixed_rate(elf, rate_hz, seconds, vector, workdir: pathlib.Path) -> dict
         seen = sorted({r[2].tick_hz for r in reports})
         return {'rate_hz': rate_hz, 'error': f'no report at {rate_hz} Hz (saw {seen})',
                 'reports': len(reports)}
-    t0 = at_rate[0][0]
+    # the rate holds from the KERNEL frame on
+    t0 = next((last for _, last, f in to_fw if isinstance(f, protocol.KernelCommand)),
+              at_rate[0][0])
     bus = simavr_harness.read_bus_log(bus_log)
     sent = [p for p in bus if p.direction == 'fw>bus' and len(p.data) > 4]
 
-    # SYNC_WRITE arrival -> first bus byte of the bus SYNC_WRITE that follows it
-    syncs = [p.start_cycle for p in sent if p.data[4] == SYNC_WRITE]
+    # SYNC_WRITE arrival (last byte readable) -> first byte of the bus SYNC_WRITE carrying
+    # it, matched by servo 1's goal (unique per frame); frames overtaken by a newer one
+    # before the servo thread took them never reach the bus and are counted apart
+    pc_syncs = [(last, f.positions[0]) for _, last, f in to_fw
+                if isinstance(f, protocol.SyncWrite) and last >= t0]
     sync_lat = []
-    for _, last, frame in to_fw:
-        if isinstance(frame, protocol.SyncWrite) and last >= t0:
-            nxt = next((s for s in syncs if s >= last), None)
-            if nxt is not None:
-                sync_lat.append(nxt - last)
+    for p in sent:
+        if p.data[4] != SYNC_WRITE or len(p.data) < 10:
+            continue
+        goal1 = p.data[8] | (p.data[9] << 8)
+        match = [last for last, g in pc_syncs if g == goal1 and last <= p.start_cycle]
+        if match:
+            sync_lat.append(p.start_cycle - match[-1])
 
-    # torque rounds: first READ_DATA of servo 1 before each report -> report's first byte
-    reads1 = [p.start_cycle for p in sent if p.data[4] == READ_DATA and p.data[2] == 1]
+    # torque rounds: READ_DATA of servo 1 opening the round whose READ_DATA of servo 10
+    # came last before the report -> the report's first byte into UDR1
+    reads = [(p.start_cycle, p.data[2]) for p in sent if p.data[4] == READ_DATA]
     harness_lat = []
     for c0, _, _ in at_rate:
-        before = [c for c in reads1 if c <= c0]
-        if before:
-            harness_lat.append((c0 - before[-1]) / F_CPU_HZ * 1e6)
+        last10 = [c for c, i in reads if i == SERVO_COUNT and c <= c0]
+        if not last10:
+            continue
+        first1 = [c for c, i in reads if i == 1 and c <= last10[-1]]
+        if first1:
+            harness_lat.append((c0 - first1[-1]) / F_CPU_HZ * 1e6)
     fw_lat = [f.latency_us for _, _, f in at_rate]
     starts = [c0 for c0, _, _ in at_rate]
     periods_ms = [(b - a) / F_CPU_HZ * 1e3 for a, b in zip(starts, starts[1:])]
@@ -186,6 +220,8 @@ def run_fixed_rate(elf, rate_hz, seconds, vector, workdir: pathlib.Path) -> dict
         'latency_us_harness': stats(harness_lat),
         'jitter_us_harness': stats(abs(b - a) for a, b in zip(harness_lat, harness_lat[1:])),
         'report_period_ms': stats(periods_ms),
+        'sync_frames_sent': len(pc_syncs),
+        'sync_frames_on_bus': len(sync_lat),
         'sync_write_to_bus_cycles': stats(sync_lat),
         'sync_write_to_bus_us': stats(c / F_CPU_HZ * 1e6 for c in sync_lat),
     }
@@ -249,8 +285,9 @@ def fmt(s: dict, key='median', scale=1.0, digits=0) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--elf', type=pathlib.Path, default=simavr_harness.FIRMWARE_ELF)
-    ap.add_argument('--seconds', type=float, default=3.0,
-                    help='simulated seconds per fixed-rate run (default 3)')
+    ap.add_argument('--seconds', type=float, default=None,
+                    help='simulated seconds per fixed-rate run (default: 12 s at 10 Hz, '
+                         '4 s at 100 Hz, 2 s at 1000 Hz: about a dozen torque rounds or more)')
     ap.add_argument('--settle-seconds', type=float, default=8.0)
     ap.add_argument('--switch-vector', type=int, default=None,
                     help='the tick ISR vector (default: the one timer ISR in the .elf)')
@@ -263,8 +300,9 @@ def main(argv=None) -> int:
     vector = args.switch_vector
     if vector is None:
         found = timer_vectors_in(args.elf)
-        if len(found) == 1:
-            vector = found[0]
+        compare = [v for v in found if v in COMPARE_VECTORS]   # a tick is a compare match
+        if len(found) == 1 or len(compare) == 1:
+            vector = compare[0] if len(compare) == 1 else found[0]
         else:
             print(f'bench/firmware.py: timer ISRs in {args.elf}: '
                   f'{[TIMER_VECTORS[v] for v in found]}; give --switch-vector N; '
@@ -274,10 +312,12 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         work = pathlib.Path(tmp)
         floor = measure_floor(work)
-        runs = [run_fixed_rate(args.elf, r, args.seconds, vector, work) for r in rates]
+        runs = [run_fixed_rate(args.elf, r, args.seconds or DEFAULT_SECONDS.get(r, 3.0),
+                               vector, work) for r in rates]
         settling = run_settling(args.elf, args.settle_seconds, work)
     result = {
         'elf': str(args.elf),
+        'elf_sha256': hashlib.sha256(args.elf.read_bytes()).hexdigest(),
         'switch_vector': vector,
         'switch_vector_name': TIMER_VECTORS.get(vector),
         'anchors': ANCHORS,

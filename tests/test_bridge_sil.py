@@ -97,6 +97,19 @@ class PtyRelay:
                 time.sleep(0.005)
 
 
+def read_bus_log(path):
+    """simavr_harness.read_bus_log of the lines written so far.
+
+    The harness keeps logging after a `flush`, so the file may end in a line cut in half
+    by its stdio buffer: parse only whole lines.
+    """
+    text = pathlib.Path(path).read_text()
+    whole = text[:text.rfind('\n') + 1]
+    tmp = pathlib.Path(path).with_suffix('.whole')
+    tmp.write_text(whole)
+    return simavr_harness.read_bus_log(tmp)
+
+
 def bus_goals(packets):
     """Goal positions (10,) of every Dynamixel SYNC_WRITE of goal position in the bus log."""
     out = []
@@ -204,7 +217,7 @@ def _drive_and_check(sim, relay, bridge, probe, bus_log):
     assert probe.spin_until(lambda: np.array_equal(servo_goals()[moving], want[moving]), 5.0), \
         f'servo goals {servo_goals()} != {want}'
     sim.flush_logs()
-    goals_on_bus = bus_goals(simavr_harness.read_bus_log(bus_log))
+    goals_on_bus = bus_goals(read_bus_log(bus_log))
     assert len(goals_on_bus) > 20, 'too few SYNC_WRITEs on the bus'
     assert np.array_equal(goals_on_bus[-1][moving], want[moving])
     # interpolated in time: the head pan passed through many intermediate goals

@@ -152,6 +152,14 @@ def test_sync_write_becomes_the_exact_bus_sync_write(board, form):
     held, state = wait_goals(sim, applied.positions)
     assert held == list(applied.positions)
     assert [state.servos[i]['speed'] for i in range(1, 11)] == [applied.speed] * 10
+    # half duplex: the firmware drives the bus (PE2) only while it sends, and listens
+    # (PE3) when the servos answer; the harness flags any packet against the pins
+    link.wait_frames(protocol.TorqueReport, 1)       # a whole round of answers on the bus
+    state = sim.state()
+    assert state.bus['dir_errors'] == 0
+    packets = simavr_harness.read_bus_log(bus_log)
+    assert {p.pins for p in packets if p.direction == 'fw>bus'} == {'10'}
+    assert {p.pins for p in packets if p.direction == 'bus>fw'} == {'01'}
 
 
 def test_torque_reports_are_valid_and_steady(board):

@@ -48,6 +48,9 @@
 #define ADDR_UCSR0B 0x2A
 #define ADDR_UCSR1B 0x9A
 #define BIT_RXEN 4
+/* CM-2+ half duplex: PE2 = transmit driver on, PE3 = receiver on (bit 0 PE2, bit 1 PE3) */
+#define PINS_TRANSMIT 0x01
+#define PINS_RECEIVE 0x02
 #define DEFAULT_ELF_FROM_EXE "../../firmware-avr/betty_firmware.elf"
 
 typedef struct {
@@ -109,6 +112,7 @@ static struct {
 	uint32_t reply_head, reply_tail;
 	int bus_wire_busy;
 	uint64_t bus_rx_lost, bus_collisions, bus_junk_bytes;
+	uint64_t bus_dir_errors;          /* packets sent or answered against PE2/PE3 */
 	uint8_t pins_pe;                  /* bit 0 = PE2, bit 1 = PE3 */
 	/* logs */
 	FILE *bus_log, *pc_log, *switch_log;
@@ -304,12 +308,17 @@ static avr_cycle_count_t bus_wire_tick(avr_t *avr, avr_cycle_count_t when, void 
 	if (r->sent < r->len)
 		return when + cpb;
 	char note[48] = "";
+	int n = 0;
 	if (r->lost) {
-		snprintf(note, sizeof(note), "lost=%u", r->lost);
+		n += snprintf(note + n, sizeof(note) - n, "lost=%u", r->lost);
 		H.bus_rx_lost += r->lost;
 	}
+	if (r->pins != PINS_RECEIVE) { /* the CM-2+ would not hear this answer */
+		snprintf(note + n, sizeof(note) - n, "%sdir_not_rx", n ? "," : "");
+		H.bus_dir_errors++;
+	}
 	log_bus(r->first_cycle, avr->cycle + cpb, "bus>fw", r->bytes, r->len,
-		r->lost ? note : NULL, r->pins);
+		note[0] ? note : NULL, r->pins);
 	H.reply_tail++;
 	if (H.reply_head == H.reply_tail) {
 		H.bus_wire_busy = 0;
@@ -372,7 +381,11 @@ static void uart0_output(struct avr_irq_t *irq, uint32_t value, void *param)
 		const uint8_t *pkt = H.tx_framer.buf;
 		uint16_t len = H.tx_framer.len;
 		int bad = sim_dxl_checksum(pkt, len) != pkt[len - 1];
-		log_bus(H.bus_pkt_start, end, "fw>bus", pkt, len, bad ? "bad_checksum" : NULL,
+		int dir_bad = H.bus_pkt_pins != PINS_TRANSMIT; /* the driver was off */
+		H.bus_dir_errors += (uint64_t)dir_bad;
+		log_bus(H.bus_pkt_start, end, "fw>bus", pkt, len,
+			bad ? (dir_bad ? "bad_checksum,dir_not_tx" : "bad_checksum")
+			    : (dir_bad ? "dir_not_tx" : NULL),
 			H.bus_pkt_pins);
 		if (sim_bus_handle_packet(&H.bus, pkt, len, cycles_to_s(end), &rep))
 			bus_reply_queue(&rep, end);
@@ -411,10 +424,10 @@ static void dump_state(void)
 		       s->sync_writes, s->bad_checksums, s->silent, s->forced_error);
 	}
 	printf("BUS packets=%u bad=%u sync_writes=%u junk_bytes=%llu rx_lost=%llu "
-	       "collisions=%llu\n",
+	       "collisions=%llu dir_errors=%llu\n",
 	       H.bus.packets, H.bus.bad_packets, H.bus.sync_writes,
 	       (unsigned long long)H.bus_junk_bytes, (unsigned long long)H.bus_rx_lost,
-	       (unsigned long long)H.bus_collisions);
+	       (unsigned long long)H.bus_collisions, (unsigned long long)H.bus_dir_errors);
 	printf("PC rx_bytes=%llu tx_bytes=%llu tx_dropped=%llu rx_lost=%llu client=%d "
 	       "switches=%llu realtime_lag=%llu\n",
 	       (unsigned long long)H.pc_rx_bytes, (unsigned long long)H.pc_tx_bytes,

@@ -254,7 +254,8 @@ static void torque_apply_kernel_request(void)
     rate = kernel_set_tick_hz(rate);
     tasks_stats.adaptive = (mode == PROTO_KERNEL_ADAPTIVE);
     if (tasks_stats.adaptive) {
-        pid_init(&tasks_stats.pid, &tasks_stats.pid.cfg, rate);
+        pid_config_t cfg = tasks_stats.pid.cfg;  /* restart with the same gains */
+        pid_init(&tasks_stats.pid, &cfg, rate);
     }
 }
 

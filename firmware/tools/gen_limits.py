@@ -20,8 +20,13 @@ REPO = pathlib.Path(__file__).resolve().parents[2]
 def _model():
     """betty_description.default(), from the checkout if the package is not installed."""
     sys.path.insert(0, str(REPO / 'betty_description'))
-    import betty_description
-    return betty_description.default()
+    try:
+        import betty_description
+        return betty_description.default()
+    except ImportError as exc:
+        raise SystemExit(f'gen_limits: cannot load betty_description with {sys.executable} '
+                         f'({exc}); configure CMake with -DPython3_EXECUTABLE=<repo>/.venv/'
+                         'bin/python (scripts/setup.sh creates it)') from exc
 
 
 def limits(model) -> list:

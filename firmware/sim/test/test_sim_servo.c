@@ -24,7 +24,8 @@ static uint16_t packet(uint8_t *out, uint8_t id, uint8_t inst, const uint8_t *p,
 	out[2] = id;
 	out[3] = (uint8_t)(n + 2);
 	out[4] = inst;
-	memcpy(&out[5], p, n);
+	if (n)
+		memcpy(&out[5], p, n);
 	uint16_t len = (uint16_t)(n + 6);
 	out[len - 1] = sim_dxl_checksum(out, len);
 	return len;

@@ -25,7 +25,8 @@ Two modes:
   polylines, map to mm, merge strokes whose ends lie within `merge_tol_mm`, simplify
   (Douglas-Peucker, `simplify_tol_mm`), drop strokes shorter than `min_stroke_mm`, order
   them to cut pen-up travel (greedy nearest neighbour with reversal from `start_mm`, then
-  2-opt over the stroke order with reversal).
+  2-opt over the stroke order with reversal and Or-opt moves of runs of up to 3 strokes,
+  in turn until neither improves).
 An empty edge image gives an empty Plan whose `message` says so. Nothing here imports rclpy.
 """
 from __future__ import annotations
@@ -48,7 +49,7 @@ class PlannerConfig:
     min_stroke_mm: float = 1.5        # shorter strokes are dropped [mm]
     merge_tol_mm: float = 0.75        # strokes whose ends are this close are joined [mm]
     keep_aspect: bool = True          # one scale for both image axes, centred
-    two_opt_passes: int = 30          # upper bound on 2-opt passes (each is O(n^2))
+    two_opt_passes: int = 30          # upper bound on 2-opt passes and local-search rounds
     start_mm: tuple = (0.0, 0.0)      # pen position before the first stroke, sheet mm
 
     def __post_init__(self):
@@ -385,6 +386,83 @@ def two_opt(strokes, start_mm=(0.0, 0.0), max_passes: int = 30) -> list:
     return [strokes[k][::-1] if f else strokes[k] for k, f in zip(order, flipped)]
 
 
+def or_opt(strokes, start_mm=(0.0, 0.0), max_moves: int | None = None,
+           max_run: int = 3) -> list:
+    """Or-opt over the stroke order: move a run of up to max_run consecutive strokes, as it
+    is or reversed, into the gap where it shortens the pen-up travel from start_mm most;
+    best move first, until no move helps (or max_moves, default 4 n, moves were made).
+    Each round evaluates every run against every gap at once: O(n^2) memory and time."""
+    n = len(strokes)
+    if n < 3:
+        return list(strokes)
+    a, b = _endpoints(strokes)                 # entry / exit of each stroke, in order
+    order = np.arange(n)
+    flipped = np.zeros(n, bool)
+    start = complex(start_mm[0], start_mm[1])
+    max_moves = 4 * n if max_moves is None else max_moves
+    for _ in range(max_moves):
+        x = np.concatenate([[start], b])       # gap g lies between stroke g-1 and stroke g
+        y = np.concatenate([a, [np.nan]])      # (gap 0 after the start, gap n at the end)
+        last = np.isnan(y.real)
+        base = np.where(last, 0.0, np.abs(x - y))
+        best = (-1e-9, None)
+        gaps = np.arange(n + 1)
+        for k in range(1, min(max_run, n - 1) + 1):
+            i = np.arange(n - k + 1)
+            seg_in, seg_out = a[i], b[i + k - 1]
+            before = x[i]
+            after_exists = i + k < n
+            after = np.where(after_exists, y[np.minimum(i + k, n)], 0)
+            gain = np.abs(before - seg_in) + np.where(
+                after_exists, np.abs(seg_out - after) - np.abs(before - after), 0.0)
+            ins_f = (np.abs(x[None, :] - seg_in[:, None])
+                     + np.where(last[None, :], 0.0, np.abs(seg_out[:, None] - y[None, :]))
+                     - base[None, :])
+            ins_r = (np.abs(x[None, :] - seg_out[:, None])
+                     + np.where(last[None, :], 0.0, np.abs(seg_in[:, None] - y[None, :]))
+                     - base[None, :])
+            touching = (gaps[None, :] >= i[:, None]) & (gaps[None, :] <= (i + k)[:, None])
+            for reverse, ins in ((False, ins_f), (True, ins_r)):
+                delta = np.where(touching, np.inf, ins) - gain[:, None]
+                flat = int(np.argmin(delta))
+                if delta.flat[flat] < best[0]:
+                    best = (delta.flat[flat], (k, flat // (n + 1), flat % (n + 1), reverse))
+        if best[1] is None:
+            break
+        k, i, g, reverse = best[1]
+        run = np.arange(i, i + k)
+        keep = np.r_[0:i, i + k:n]
+        pos = g if g < i else g - k            # the gap's index once the run is taken out
+        ra, rb, ro, rf = a[run], b[run], order[run], flipped[run]
+        if reverse:
+            ra, rb = rb[::-1], ra[::-1]
+            ro, rf = ro[::-1], ~rf[::-1]
+        a = np.concatenate([a[keep][:pos], ra, a[keep][pos:]])
+        b = np.concatenate([b[keep][:pos], rb, b[keep][pos:]])
+        order = np.concatenate([order[keep][:pos], ro, order[keep][pos:]])
+        flipped = np.concatenate([flipped[keep][:pos], rf, flipped[keep][pos:]])
+    return [strokes[k][::-1] if f else strokes[k] for k, f in zip(order, flipped)]
+
+
+OR_OPT_MAX_STROKES = 600          # above this, Or-opt's n^2 rounds cost too much: 2-opt only
+
+
+def order_strokes(strokes, start_mm=(0.0, 0.0), max_passes: int = 30) -> list:
+    """Greedy nearest neighbour with reversal, then 2-opt and Or-opt in turn until neither
+    improves (each with reversal), measured from start_mm."""
+    seq = order_greedy(strokes, start_mm)
+    best = pen_up_mm(seq, start_mm)
+    for _ in range(max(1, max_passes)):
+        seq = two_opt(seq, start_mm, max_passes)
+        if len(seq) <= OR_OPT_MAX_STROKES:
+            seq = or_opt(seq, start_mm)
+        length = pen_up_mm(seq, start_mm)
+        if length >= best - 1e-9:
+            break
+        best = length
+    return seq
+
+
 def pen_up_mm(strokes, start_mm=None) -> float:
     """Pen-up travel between consecutive strokes [mm] (plus from start_mm, if given)."""
     if len(strokes) == 0:
@@ -414,9 +492,8 @@ def plan_strokes(edge_image, mapping: SheetMapping, config: PlannerConfig) -> Pl
     strokes = [s for s in strokes if polyline_length(s) >= max(config.min_stroke_mm, 1e-9)]
     t3 = time.perf_counter()
     unordered = strokes
-    strokes = order_greedy(strokes, config.start_mm)
-    greedy_up = pen_up_mm(strokes)
-    strokes = two_opt(strokes, config.start_mm, config.two_opt_passes)
+    greedy_up = pen_up_mm(order_greedy(strokes, config.start_mm))
+    strokes = order_strokes(strokes, config.start_mm, config.two_opt_passes)
     t4 = time.perf_counter()
     stats = {'traced': len(traced), 'strokes': len(strokes),
              'pen_up_greedy_mm': greedy_up, 'pen_up_mm': pen_up_mm(strokes),

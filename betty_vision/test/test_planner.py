@@ -119,20 +119,37 @@ def test_greedy_plus_two_opt_is_near_optimal_on_small_cases():
     rng = np.random.default_rng(7)
     for _ in range(5):
         strokes = [rng.uniform(0, 100, (2, 2)) for _ in range(5)]
-        ordered = planner.two_opt(planner.order_greedy(strokes, (0, 0)), (0, 0))
+        ordered = planner.order_strokes(strokes, (0, 0))
         got = planner.pen_up_mm(ordered, (0, 0))
-        assert got <= 1.15 * brute_force_pen_up(strokes, (0, 0)) + 1e-9
+        assert got <= 1.1 * brute_force_pen_up(strokes, (0, 0)) + 1e-9
         # the same strokes, each once, possibly reversed
         key = sorted(tuple(sorted(map(tuple, s))) for s in ordered)
         assert key == sorted(tuple(sorted(map(tuple, s))) for s in strokes)
 
 
-def test_two_opt_never_lengthens():
+def same_strokes(a, b):
+    key = sorted(tuple(sorted(map(tuple, s))) for s in a)
+    return key == sorted(tuple(sorted(map(tuple, s))) for s in b)
+
+
+@pytest.mark.parametrize('improve', [planner.two_opt, planner.or_opt])
+def test_local_search_never_lengthens_and_keeps_the_strokes(improve):
     rng = np.random.default_rng(3)
     strokes = [rng.uniform(0, 100, (3, 2)) for _ in range(40)]
     greedy = planner.order_greedy(strokes, (0, 0))
-    assert planner.pen_up_mm(planner.two_opt(greedy, (0, 0)), (0, 0)) <= \
-        planner.pen_up_mm(greedy, (0, 0)) + 1e-9
+    better = improve(greedy, (0, 0))
+    assert planner.pen_up_mm(better, (0, 0)) <= planner.pen_up_mm(greedy, (0, 0)) + 1e-9
+    assert same_strokes(better, strokes)
+
+
+def test_or_opt_moves_a_stroke_out_of_the_way():
+    # a far stroke sits in the middle of a row of strokes: moving it to the end pays
+    row = [np.array([[10.0 * k, 0], [10.0 * k + 5, 0]]) for k in range(6)]
+    far = np.array([[100.0, 100], [105, 100]])
+    seq = row[:3] + [far] + row[3:]
+    out = planner.or_opt(seq, (0, 0))
+    assert planner.pen_up_mm(out, (0, 0)) < planner.pen_up_mm(seq, (0, 0)) - 100
+    assert out[-1] is far or np.array_equal(out[-1], far[::-1])
 
 
 def test_strokes_plan_of_a_portrait(portrait_edges, area):

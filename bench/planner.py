@@ -1,0 +1,143 @@
+"""Bench: betty_vision planner on 512x512 portraits, side by side with vpype's linesort;
+and the paper's Table 3 (point counts of the dots mode per pixel distance PD).
+
+    .venv/bin/python bench/planner.py [--repeats 7] [--out bench/results/planner.json]
+
+One core (the process is pinned to one CPU). Portraits: the edge images (size_px = 512) of
+the face crops of the bundled photos (betty_vision/data), as face_edge_node makes them.
+For each portrait, in one run:
+  * plan time of `planner.plan` in `strokes` mode (median of --repeats), with its stages;
+  * pen-up travel [mm] of our order (greedy nearest neighbour with reversal + 2-opt) against
+    vpype 1.15's `linesort` (greedy with flipping, its default) on the very same strokes,
+    given to vpype in the traced order (`vpype_cli.execute('linesort', document)`), and
+    `linesort --two-opt` for reference; every length is measured by vpype's own
+    `LineCollection.pen_up_length()` (between consecutive strokes, no start move);
+  * Table 3: dots after the pixel reduction of Fig. 11 for PD = 1, 2, 5, 10, 20, for the
+    512 px portraits and the 256 px ones face_edge_node publishes by default.
+Targets (issue 4): plan time <= 100 ms; pen-up <= 0.85 x vpype linesort's.
+Prints tables and writes the JSON.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import platform
+import statistics
+import time
+
+import cv2
+import numpy as np
+import vpype as vp
+import vpype_cli
+
+from betty_description import default
+from betty_vision import data
+from betty_vision import edges
+from betty_vision import face
+from betty_vision import metrics
+from betty_vision import planner
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+RESULTS = REPO / 'bench' / 'results' / 'planner.json'
+TARGET_PLAN_S = 0.100
+TARGET_PEN_UP_RATIO = 0.85
+PDS = (1, 2, 5, 10, 20)
+
+
+def portrait(name, size_px):
+    image = data.load(name)
+    box = face.detect(image)[0]
+    return edges.face_edges(image, box, config=edges.EdgeConfig(size_px=size_px))
+
+
+def line_collection(strokes):
+    return vp.LineCollection([s[:, 0] + 1j * s[:, 1] for s in strokes])
+
+
+def vpype_sort(strokes, pipeline):
+    doc = vp.Document()
+    doc.add(line_collection(strokes), 1)
+    t0 = time.perf_counter()
+    out = vpype_cli.execute(pipeline, doc)
+    elapsed = time.perf_counter() - t0
+    return out.layers[1], elapsed
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--repeats', type=int, default=7)
+    parser.add_argument('--out', type=pathlib.Path, default=RESULTS)
+    args = parser.parse_args()
+    cv2.setNumThreads(1)
+    if hasattr(os, 'sched_setaffinity'):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    area = default().drawing_area
+    config = planner.PlannerConfig()
+    rows, table3 = [], []
+    for name in (data.DEFAULT_FACE, data.SECOND_FACE):
+        edge = portrait(name, 512)
+        planner.plan(edge, area, config)                      # warm-up
+        samples, plan = [], None
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            plan = planner.plan(edge, area, config)
+            samples.append(time.perf_counter() - t0)
+        ours_up = line_collection(plan.strokes).pen_up_length()[0]
+        unordered_up = line_collection(plan.unordered).pen_up_length()[0]
+        vp_lines, vp_time = vpype_sort(plan.unordered, 'linesort')
+        vp2_lines, vp2_time = vpype_sort(plan.unordered, 'linesort --two-opt')
+        vp_up, vp2_up = vp_lines.pen_up_length()[0], vp2_lines.pen_up_length()[0]
+        summary = metrics.summary(plan.strokes)
+        rows.append({
+            'portrait': name, 'edge_pixels': int((edge > 0).sum()),
+            'strokes': len(plan.strokes), 'points': summary['points'],
+            'pen_down_mm': summary['pen_down_mm'],
+            'plan_time_median_s': statistics.median(samples),
+            'plan_time_max_s': max(samples),
+            'stages_s': {k: v for k, v in plan.stats.items() if k.startswith('time_')},
+            'pen_up_unordered_mm': unordered_up, 'pen_up_greedy_mm':
+                plan.stats['pen_up_greedy_mm'], 'pen_up_ours_mm': ours_up,
+            'pen_up_vpype_linesort_mm': vp_up, 'pen_up_vpype_two_opt_mm': vp2_up,
+            'ratio_vs_linesort': ours_up / vp_up, 'ratio_vs_two_opt': ours_up / vp2_up,
+            'vpype_linesort_time_s': vp_time, 'vpype_two_opt_time_s': vp2_time,
+        })
+        for size in (512, 256):
+            e = edge if size == 512 else portrait(name, 256)
+            counts = {pd: len(planner.reduce_pixels(e, pd)[0]) for pd in PDS}
+            table3.append({'portrait': name, 'size_px': size,
+                           'edge_pixels': int((e > 0).sum()), 'dots': counts})
+
+    print(f'{"512x512 portrait":20s} {"strokes":>7s} {"plan ms":>8s} {"pen-up mm: traced":>18s}'
+          f' {"greedy":>7s} {"ours":>7s} {"vpype linesort":>15s} {"ratio":>6s}'
+          f' {"vpype 2-opt":>12s}')
+    for r in rows:
+        print(f'{r["portrait"]:20s} {r["strokes"]:7d} {r["plan_time_median_s"] * 1e3:8.1f} '
+              f'{r["pen_up_unordered_mm"]:18.0f} {r["pen_up_greedy_mm"]:7.0f} '
+              f'{r["pen_up_ours_mm"]:7.0f} {r["pen_up_vpype_linesort_mm"]:15.0f} '
+              f'{r["ratio_vs_linesort"]:6.2f} {r["pen_up_vpype_two_opt_mm"]:12.0f}')
+    print('\nTable 3: dots after pixel reduction (Fig. 11) per pixel distance PD')
+    print(f'{"portrait":20s} {"size":>5s} {"edge px":>8s} ' +
+          ' '.join(f'{"PD=" + str(pd):>7s}' for pd in PDS))
+    for t in table3:
+        print(f'{t["portrait"]:20s} {t["size_px"]:5d} {t["edge_pixels"]:8d} ' +
+              ' '.join(f'{t["dots"][pd]:7d}' for pd in PDS))
+    time_ok = all(r['plan_time_median_s'] <= TARGET_PLAN_S for r in rows)
+    ratio_ok = all(r['ratio_vs_linesort'] <= TARGET_PEN_UP_RATIO for r in rows)
+    print(f'\nplan time <= {TARGET_PLAN_S * 1e3:.0f} ms: {"MET" if time_ok else "NOT MET"}; '
+          f'pen-up <= {TARGET_PEN_UP_RATIO} x vpype linesort: '
+          f'{"MET" if ratio_ok else "NOT MET"}')
+    out = {'bench': 'planner', 'targets': {'plan_time_s': TARGET_PLAN_S,
+                                           'pen_up_ratio_vs_linesort': TARGET_PEN_UP_RATIO},
+           'plan_time_met': time_ok, 'pen_up_ratio_met': ratio_ok, 'portraits': rows,
+           'table3': table3, 'planner_config': config.__dict__, 'repeats': args.repeats,
+           'vpype': vp.__version__, 'numpy': np.__version__,
+           'machine': platform.machine(), 'python': platform.python_version()}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(out, indent=1, default=str) + '\n')
+    print(f'wrote {args.out}')
+
+
+if __name__ == '__main__':
+    main()

@@ -3,8 +3,9 @@
     gen_vectors.py [--out firmware/test/vectors.txt] [--check]
 
 The frames are built here from the byte tables of PROTOCOL.md alone (no firmware or bridge
-code), and the file is committed; the C tests (firmware/test/test_protocol.c) and the Python
-tests both read it and must agree with it. --check exits 1 if the file on disk differs.
+code; the joint-limit vectors take the limits from betty.yaml through gen_limits.py, as the
+firmware does), and the file is committed; the C tests (firmware/test/test_protocol.c) and
+the Python tests both read it and must agree with it. --check exits 1 if the file on disk differs.
 """
 from __future__ import annotations
 
@@ -89,6 +90,13 @@ def dxl_status(sid, err, pos, speed, load):
     return bytes([0xFF, 0xFF, *body, dxl_ck(body)]), keys
 
 
+def joint_limits():
+    """The compiled-in goal limits, from betty.yaml exactly as the firmware gets them."""
+    sys.path.insert(0, str(HERE))
+    import gen_limits
+    return gen_limits.limits(gen_limits._model())
+
+
 def corrupt_ck(data):
     """The same frame with a wrong CK that is not 0xFF."""
     wrong = data[-1] ^ 0x01
@@ -158,10 +166,9 @@ def build():
 
     lines.append('# -- Dynamixel bus packets (USART0) --')
     add('dxl_sync', 'all_512_speed_100', *dxl_sync([512] * 10, 100))
-    add('dxl_sync', 'joint_limits_low', *dxl_sync(
-        [239, 395, 415, 512, 141, 317, 258, 141, 317, 297], 0))
-    add('dxl_sync', 'joint_limits_high', *dxl_sync(
-        [785, 629, 609, 609, 883, 727, 727, 883, 727, 766], 1023))
+    rows = joint_limits()
+    add('dxl_sync', 'joint_limits_low', *dxl_sync([r[2] for r in rows], 0))
+    add('dxl_sync', 'joint_limits_high', *dxl_sync([r[3] for r in rows], 1023))
     add('dxl_read', 'servo_1', *dxl_read(1))
     add('dxl_read', 'servo_10', *dxl_read(10))
     add('dxl_status', 'servo_5_cw_load', *dxl_status(5, 0, 512, 0, 1024 + 100))

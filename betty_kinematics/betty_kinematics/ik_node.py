@@ -44,6 +44,8 @@ PARAMETERS = {
     'travel_step_m': ('sample spacing off the sheet [m]', 0.0, 0.05),
     'junction_deviation_m': ('corner rounding allowed by the corner-speed rule [m]', 0.0, 0.01),
     'max_joint_step_rad': ('largest joint step between samples [rad]', 0.0, 1.0),
+    'joint_accel_rad_s2': ('joint acceleration of the move from the start pose to home '
+                           '[rad/s^2]', 0.0, 100.0),
 }
 
 

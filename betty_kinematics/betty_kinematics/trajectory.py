@@ -3,8 +3,9 @@ waypoints with time_from_start out. Pure numpy, no rclpy.
 
 How (details in the package README, "Trajectory timing"):
 1. The poses (frame torso) follow the drawing-path contract: a pose is pen-up when it stands
-   more than pen_lift_m / 2 above the sheet. The path is: the start pose (home by default)
-   -> every pose in order -> home, each leg a straight line in Cartesian space.
+   more than pen_lift_m / 2 above the sheet. The path is: the start pose -> (joint space,
+   synchronised trapezoid) home -> every pose in order -> home, each leg from home on a
+   straight line in Cartesian space.
 2. Every leg is sampled: drawing legs (both ends on the sheet) at <= max_step_m, the other
    legs (travel, pen lift and descent, approach, return) at <= travel_step_m, so the pen
    follows straight lines on the sheet and never dips towards it between samples.
@@ -29,6 +30,9 @@ from betty_kinematics.kinematics import IkReason
 from betty_kinematics.kinematics import chain
 from betty_kinematics.kinematics import fk
 from betty_kinematics.kinematics import ik
+from betty_kinematics.kinematics import jacobian
+
+_JOINT_STEP_RAD = 0.01      # sample spacing of the joint-space move to home
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,11 +46,13 @@ class TimingParams:
     travel_step_m: float = 0.005       # sample spacing off the sheet
     junction_deviation_m: float = 0.0002   # corner rounding allowed by the corner-speed rule
     max_joint_step_rad: float = 0.25   # larger jumps between samples = no continuous solution
+    joint_accel_rad_s2: float = 4.0    # joint acceleration of the move from a start pose to home
 
     def validate(self):
         """Raise ValueError naming the first bad value."""
         for name in ('pen_speed_m_s', 'travel_speed_m_s', 'accel_m_s2', 'max_step_m',
-                     'travel_step_m', 'junction_deviation_m', 'max_joint_step_rad'):
+                     'travel_step_m', 'junction_deviation_m', 'max_joint_step_rad',
+                     'joint_accel_rad_s2'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
@@ -124,7 +130,8 @@ def plan(points_m, q_start=None, params: TimingParams = TimingParams(), arm: str
 
     points_m: (N, 3) poses [m], frame torso, pen state from their height (pen_up_mask).
     q_start: (3,) the arm's joints now [rad] (default: pose 'home'); the trajectory starts
-    there, visits every pose along straight lines and ends in pose 'home'.
+    there, moves in joint space to pose 'home' (if it is not there already), visits every
+    pose along straight lines from home and ends in pose 'home'.
     Raises PlanError naming the first pose that cannot be drawn, ValueError for bad params.
     """
     m = model if model is not None else _default_model()
@@ -160,6 +167,16 @@ def plan(points_m, q_start=None, params: TimingParams = TimingParams(), arm: str
         i, reason = r.first_failure()
         raise PlanError(i, pts[i], reason.name)
 
+    qd_max = params.speed_fraction * m.max_speeds_rad_s(list(c.joint_names))
+    traj = _cartesian_plan(pts, home, params, arm, model, m, c, qd_max)
+    if np.abs(q0 - home).max() <= 1e-9:
+        return traj
+    return _prepend(_joint_move(q0, home, params, arm, model, c, qd_max), traj)
+
+
+def _cartesian_plan(pts, q0, params, arm, model, m, c, qd_max) -> Trajectory:
+    """Home -> every pose -> home along straight lines (steps 2-5 of the module doc)."""
+    home = q0
     # -- 2. the legs: start -> poses -> home, densified ------------------------------------
     p_start, p_home = fk(q0, arm, model), fk(home, arm, model)
     nodes = np.vstack([p_start, pts, p_home])                 # (N + 2, 3)
@@ -205,7 +222,6 @@ def plan(points_m, q_start=None, params: TimingParams = TimingParams(), arm: str
     # -- 4. speed caps per interval ------------------------------------------------------------
     ds = np.linalg.norm(np.diff(samples, axis=0), axis=1)
     dq = np.abs(np.diff(q, axis=0))
-    qd_max = params.speed_fraction * m.max_speeds_rad_s(list(c.joint_names))
     interval_drawing = pen_down[:-1] & pen_down[1:]
     cap = np.where(interval_drawing, params.pen_speed_m_s, params.travel_speed_m_s)
     joint_cap = np.where(dq > 0, qd_max * ds[:, None] / np.where(dq > 0, dq, 1.0), np.inf)
@@ -290,3 +306,51 @@ def estimate_duration_s(points_m, q_start=None, params: TimingParams = TimingPar
                         arm: str = 'right', model=None) -> float:
     """Drawing time [s] of a path, start pose to home (`plan(...).duration_s`)."""
     return plan(points_m, q_start, params, arm, model).duration_s
+
+
+def _joint_move(q0, q1, params, arm, model, c, qd_max) -> Trajectory:
+    """q0 -> q1 in joint space: every joint on the same trapezoidal profile s(t) in [0, 1],
+    within its speed cap, `joint_accel_rad_s2`, and the pen-tip travel speed."""
+    delta = q1 - q0
+    span = np.abs(delta)
+    moving = span > 0
+    v_s = float(np.min(qd_max[moving] / span[moving]))
+    a_s = float(np.min(params.joint_accel_rad_s2 / span[moving]))
+    n = max(3, int(math.ceil(span.max() / _JOINT_STEP_RAD)) + 1)
+    s = np.linspace(0.0, 1.0, n)
+    q = q0 + s[:, None] * delta
+    p = fk(q, arm, model)
+    dp_ds = np.einsum('kij,j->ki', jacobian(q, arm, model), delta)
+    tip_per_s = np.linalg.norm(dp_ds, axis=1).max()
+    if tip_per_s * v_s > params.travel_speed_m_s:
+        v_s = params.travel_speed_m_s / tip_per_s
+    v_s *= 1.0 - 1e-6
+    s_acc = 0.5 * v_s * v_s / a_s
+    if s_acc >= 0.5:                                  # triangle: never reaches v_s
+        s_acc, v_s = 0.5, math.sqrt(a_s)
+    t_acc = v_s / a_s
+    total = 2.0 * t_acc + (1.0 - 2.0 * s_acc) / v_s
+    t = np.where(s < s_acc, np.sqrt(2.0 * s / a_s),
+                 np.where(s <= 1.0 - s_acc, t_acc + (s - s_acc) / v_s,
+                          total - np.sqrt(np.maximum(2.0 * (1.0 - s) / a_s, 0.0))))
+    t[0], t[-1] = 0.0, total
+    s_dot = np.minimum(np.minimum(np.sqrt(2.0 * a_s * s), v_s),
+                       np.sqrt(np.maximum(2.0 * a_s * (1.0 - s), 0.0)))
+    q[-1] = q1
+    return Trajectory(joint_names=c.joint_names, t_s=t, q_rad=q,
+                      qd_rad_s=s_dot[:, None] * delta, p_m=p, pen_down=np.zeros(n, bool),
+                      speed_m_s=np.linalg.norm(dp_ds, axis=1) * s_dot,
+                      leg=np.full(n, -1))
+
+
+def _prepend(first: Trajectory, second: Trajectory) -> Trajectory:
+    """`first` then `second`, which starts where `first` ends (their shared sample once)."""
+    return Trajectory(
+        joint_names=first.joint_names,
+        t_s=np.concatenate([first.t_s, first.t_s[-1] + second.t_s[1:]]),
+        q_rad=np.vstack([first.q_rad, second.q_rad[1:]]),
+        qd_rad_s=np.vstack([first.qd_rad_s, second.qd_rad_s[1:]]),
+        p_m=np.vstack([first.p_m, second.p_m[1:]]),
+        pen_down=np.concatenate([first.pen_down, second.pen_down[1:]]),
+        speed_m_s=np.concatenate([first.speed_m_s, second.speed_m_s[1:]]),
+        leg=np.concatenate([first.leg, second.leg[1:]]))

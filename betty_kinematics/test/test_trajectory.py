@@ -114,24 +114,46 @@ def test_speed_profile_is_trapezoidal_and_rests_at_the_ends():
     np.testing.assert_array_equal(v[rest], 0.0)
 
 
-def test_approach_from_the_start_pose_and_return_home():
-    q_start = np.array([-1.2, 0.3, -1.0])
-    traj = tr.plan(squares(), q_start=q_start)
-    np.testing.assert_array_equal(traj.q_rad[0], q_start)
-    np.testing.assert_array_equal(traj.q_rad[-1], bk.chain().home_rad)
-    # a measured start a hair outside a limit starts from the limit
-    lim = bk.chain().limits_rad
-    off = tr.plan(squares(), q_start=[-1.2, lim[1, 0] - 1e-4, -1.0])
-    assert off.q_rad[0, 1] == lim[1, 0]
+def test_approach_from_home_and_return_home_are_straight_lines():
+    traj = tr.plan(squares())
+    home = bk.chain().home_rad
+    np.testing.assert_array_equal(traj.q_rad[0], home)
+    np.testing.assert_array_equal(traj.q_rad[-1], home)
     assert traj.leg[0] == -1 and traj.leg[-1] == len(squares()) - 1
     assert not traj.pen_down[0] and not traj.pen_down[-1]
-    # the approach and the return are straight lines too
     tips = bk.fk(traj.q_rad)
-    for legs in (traj.leg == -1, traj.leg == len(squares()) - 1):
-        seg = tips[legs]
-        a, b = seg[0], seg[-1] if legs[-1] else tips[np.flatnonzero(legs)[-1] + 1]
-        off = np.linalg.norm(np.cross(seg - a, b - a), axis=1) / np.linalg.norm(b - a)
+    approach = np.flatnonzero(traj.leg == -1)
+    back = np.flatnonzero(traj.leg == len(squares()) - 1)
+    for idx in (np.append(approach, approach[-1] + 1), back):
+        a, b = tips[idx[0]], tips[idx[-1]]
+        off = np.linalg.norm(np.cross(tips[idx] - a, b - a), axis=1) / np.linalg.norm(b - a)
         assert off.max() < 1e-9
+
+
+@pytest.mark.parametrize('q_start', [[-1.2, 0.3, -1.0], [-1.57, 0.0, -2.3001],
+                                     [-2.6001, 0.3, -0.5], [-1.57, 0.0, 0.1001],
+                                     [0.5, 1.0, -0.2]])
+def test_approach_from_any_start_pose_goes_home_in_joint_space(q_start):
+    traj = tr.plan(squares(), q_start=q_start)
+    lim = bk.chain().limits_rad
+    np.testing.assert_array_equal(traj.q_rad[0], np.clip(q_start, lim[:, 0], lim[:, 1]))
+    home = bk.chain().home_rad
+    np.testing.assert_array_equal(traj.q_rad[-1], home)
+    # the move to home: a straight line in joint space, at rest at both ends, within limits
+    i_home = int(np.flatnonzero((traj.q_rad == home).all(axis=1))[0])
+    assert traj.leg[i_home] == -1
+    seg = traj.q_rad[: i_home + 1]
+    d = home - seg[0]
+    frac = (seg - seg[0]) @ d / (d @ d)
+    np.testing.assert_allclose(seg, seg[0] + frac[:, None] * d, atol=1e-12)
+    assert (np.diff(frac) > 0).all()
+    np.testing.assert_array_equal(traj.qd_rad_s[0], 0.0)
+    assert np.abs(traj.qd_rad_s[i_home]).max() < 1e-9
+    _, joint_speed = interval_speeds(traj)
+    assert (joint_speed <= P.speed_fraction * VMAX * (1 + 1e-9)).all()
+    tip_speed, _ = interval_speeds(traj)
+    assert tip_speed.max() <= P.travel_speed_m_s * (1 + 1e-6)
+    assert (np.diff(traj.t_s) > 0).all()
 
 
 def test_pen_state_comes_from_the_height_above_the_sheet():
@@ -194,11 +216,15 @@ def test_leg_through_an_unreachable_region_is_named():
     a, b = p[: len(p) // 2], p[len(p) // 2: 2 * (len(p) // 2)]
     mid = 0.5 * (a + b)
     bad = np.flatnonzero(bk.ik(mid).reason == bk.IkReason.TOO_CLOSE)
-    assert bad.size, 'no pair with a leg through the folded-arm region'
+    # ... of which the straight approach from home to the first pose is clear
+    home_tip = bk.fk(bk.chain().home_rad)
+    t = np.linspace(0, 1, 200)[:, None]
+    bad = [k for k in bad if bk.ik(home_tip + t * (a[k] - home_tip)).all_ok]
+    assert bad, 'no pair with a leg through the folded-arm region'
     k = bad[0]
     assert np.linalg.norm(mid[k] - s) < abs(M.l0_m - M.l1_m)
     with pytest.raises(tr.PlanError, match='between two reachable poses') as err:
-        tr.plan(np.array([a[k], b[k]]), q_start=bk.ik(a[k]).q)
+        tr.plan(np.array([a[k], b[k]]))
     assert err.value.index == 0 and err.value.reason in ('TOO_CLOSE', 'JOINT_LIMITS')
 
 

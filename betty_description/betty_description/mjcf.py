@@ -201,7 +201,7 @@ def _arm_xml(m: RobotModel, arm: str, twin: dict, indent: str) -> list:
                 lines.append(f'{ji}<geom {_attrs(name="pen_shaft", type="capsule", fromto=_v((*arm_end, *shaft_to)), size=_f(pen_r), **{"class": "collision"})}/>')  # noqa: E501
                 lines.append(f'{ji}<geom {_attrs(name="pen_nib_visual", type="cylinder", fromto=_v((*shaft_to, *(end - unit * tip_r))), size=_f(max(2 * tip_r, 0.3 * pen_r)), material="nib", **{"class": "visual"})}/>')  # noqa: E501
                 lines.append(f'{ji}<geom {_attrs(name="pen", type="sphere", pos=_v(end - unit * tip_r), size=_f(tip_r), mass=_f(masses["pen"]), friction=_v((twin["pen_friction"], 0.005, 0.0001)), material="nib", **{"class": "pen"})}/>')  # noqa: E501
-            lines.append(f'{ji}<site {_attrs(name=f"{p}_hand", pos=_v(end), size="0.004", rgba="1 0.2 0.2 1")}/>')  # noqa: E501
+            lines.append(f'{ji}<site {_attrs(name=f"{p}_hand", pos=_v(end), size="0.004", rgba="1 0.2 0.2 1", group="5")}/>')  # noqa: E501
         depth += 1
     for i in reversed(range(len(rows))):
         lines.append(indent + '  ' * i + '</body>')
@@ -345,6 +345,17 @@ def drawing_area_torso_m(m: RobotModel | None = None) -> tuple:
     return (x0, x0 + a.width_m, z0, z0 + a.height_m)
 
 
+def _look_at(pos, target) -> str:
+    """pos and xyaxes attributes of a camera at `pos` looking at `target`, y up."""
+    pos = np.asarray(pos, float)
+    back = pos - np.asarray(target, float)
+    back /= np.linalg.norm(back)                      # camera z (it looks along -z)
+    right = np.cross([0.0, 1.0, 0.0], back)
+    right /= np.linalg.norm(right)
+    up = np.cross(back, right)
+    return f'pos="{_v(pos)}" xyaxes="{_v(np.round(np.r_[right, up], 6))}"'
+
+
 def scene_xml(m: RobotModel | None = None, robot_file: str = ROBOT_FILE) -> str:
     """The scene MJCF (``scene.xml``): includes `robot_file` and adds board, sheet, table,
     floor, light and an overview camera."""
@@ -377,7 +388,7 @@ def scene_xml(m: RobotModel | None = None, robot_file: str = ROBOT_FILE) -> str:
         '  </visual>',
         '  <asset>',
         '    <texture name="sky" type="skybox" builtin="flat" rgb1="0.58 0.65 0.75" '
-        'rgb2="0.15 0.17 0.2" width="256" height="256"/>',
+        'rgb2="0.58 0.65 0.75" width="256" height="256"/>',
         '    <texture name="floor_grid" type="2d" builtin="checker" width="256" height="256" '
         'rgb1="0.32 0.34 0.38" rgb2="0.28 0.30 0.34"/>',
         '    <material name="floor" texture="floor_grid" texrepeat="8 8" reflectance="0.1"/>',
@@ -402,8 +413,12 @@ def scene_xml(m: RobotModel | None = None, robot_file: str = ROBOT_FILE) -> str:
         f'    <geom name="{SHEET_GEOM}" type="plane" pos="{_v(sheet_center)}" '
         f'xyaxes="1 0 0 0 0 -1" size="{_v((0.5 * (x1 - x0), 0.5 * (z1 - z0), 0.01))}" '
         'material="sheet" contype="0" conaffinity="0" group="2"/>',
-        '    <camera name="overview" pos="0.75 0.35 0.75" xyaxes="0.707 0 -0.707 -0.25 0.93 '
-        '-0.25" fovy="45"/>',
+        f'    <camera name="overview" {_look_at((0.66, 0.2, 0.7), (0.12, -0.09, 0.08))} '
+        'fovy="45"/>',
+        # Straight down onto the sheet; image right = +x (u), image down = +z (v): the view
+        # has the orientation of the sheet raster and of the edge image.
+        f'    <camera name="sheet_top" pos="{_v((sheet_center[0], top + 0.25, sheet_center[2]))}" '
+        f'xyaxes="1 0 0 0 0 -1" fovy="{_f(math.degrees(2 * math.atan(0.6 * (z1 - z0) / 0.25)))}"/>',
         '  </worldbody>',
         '</mujoco>',
     ]) + '\n'

@@ -58,6 +58,8 @@ SELFTEST_VECTOR = 12
 READ_DATA = 0x02
 SERVO_COUNT = 10
 DEFAULT_SECONDS = {10: 12.0, 100: 4.0, 1000: 2.0}
+# simulated time between one SYNC_WRITE reaching the bus and the next being sent
+SYNC_GAP_S = {10: 1.0, 100: 0.2, 1000: 0.05}
 SYNC_WRITE = 0x83
 
 
@@ -155,7 +157,9 @@ def run_fixed_rate(elf, rate_hz, seconds, vector, workdir: pathlib.Path) -> dict
         port.write(protocol.encode_kernel(protocol.KERNEL_MODE_FIXED, rate_hz))
         k = 0
         # one SYNC_WRITE in flight: the next goes out once the last reached the bus (or
-        # after 2 s of wall time), so the figure is the latency, not a queue's backlog
+        # after 2 s of wall time) and SYNC_GAP_S of simulated time passed, so the figure is
+        # the latency, not a queue's backlog, and the torque rounds keep running
+        gap_cycles = int(SYNC_GAP_S.get(rate_hz, 0.2) * F_CPU_HZ)
         while sim.alive:
             try:
                 port.write(protocol.encode_sync_write_full(sync_positions(k), 300))
@@ -164,6 +168,9 @@ def run_fixed_rate(elf, rate_hz, seconds, vector, workdir: pathlib.Path) -> dict
                     port.read(4096)  # drain: the reports are decoded from the PC log
                     if on_bus(sim, bus_log, sync_positions(k)[0]):
                         break
+                resume = sim.cycle() + gap_cycles
+                while sim.alive and sim.cycle() < resume:
+                    port.read(4096)
             except (OSError, SerialException, simavr_harness.HarnessError):
                 break            # the harness reached its time limit and closed the pty
             k += 1
@@ -220,6 +227,7 @@ def run_fixed_rate(elf, rate_hz, seconds, vector, workdir: pathlib.Path) -> dict
         'latency_us_harness': stats(harness_lat),
         'jitter_us_harness': stats(abs(b - a) for a, b in zip(harness_lat, harness_lat[1:])),
         'report_period_ms': stats(periods_ms),
+        'sync_gap_s': SYNC_GAP_S.get(rate_hz, 0.2),
         'sync_frames_sent': len(pc_syncs),
         'sync_frames_on_bus': len(sync_lat),
         'sync_write_to_bus_cycles': stats(sync_lat),

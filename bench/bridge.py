@@ -2,25 +2,30 @@
 
     .venv/bin/python bench/bridge.py [--duration-s 3] [--out bench/results/bridge.json]
 
-Measures, for both SYNC_WRITE forms (paper8: 14 bytes, full10: 25 bytes):
+For both SYNC_WRITE forms (paper8: 14 bytes, full10: 25 bytes):
 
-* rate: bridge_node asked for far more than the link carries (rate_hz 1000); the achieved
-  rate is the Dynamixel SYNC_WRITEs the firmware puts on the bus per simulated second, read
-  from the harness's bus log, and the frames bridge_node wrote per wall second. Anchor: the
-  link's physical limit, bytes x 10 bits / 57 600 baud (2.43 ms, 411 frames/s for 14 bytes;
-  4.34 ms, 230 frames/s for 25), and the simavr limit: simavr times a byte as 11 bits, at
-  the UBRR 16 the firmware sets (58 824 baud) 2 992 cycles = 187 us, measured here from the
-  harness's PC-link log (11 bits at exactly 57 600 baud would be 191 us). Target: at least
-  90 % of the link limit.
-* latency: /betty/joint_command published (wall clock) -> first byte of the bus SYNC_WRITE
-  carrying the new goal (simulated cycles, mapped to the wall clock through the harness's
-  `cycle` command; the mapping errs late, so latencies err high). Side by side, the same
-  frame written straight into the pty by this script (no ROS, no bridge): the floor of the
-  path. Target: median 5 ms or less.
+* rate: bridge_node asked for far more than the link carries (rate_hz 1000). Achieved:
+  SYNC_WRITE frames arriving at the firmware's UART per simulated second (from the
+  harness's PC-link log), and, for information, the Dynamixel SYNC_WRITEs the firmware puts
+  on the bus. Next to: the link's physical limit, bytes x 10 bits / 57 600 baud (2.43 ms,
+  411 frames/s for 14 bytes; 4.34 ms, 230 frames/s for 25); 11 bits at 57 600 (191 us a
+  byte: 374 and 209 frames/s); the simavr limit from the byte time measured in its log
+  (simavr counts 11 bits a byte at the firmware's UBRR 16: 2 992 cycles = 187 us, plus the
+  firmware's own read delay); and the anchor, frames written back to back into the pty by
+  this script, the most any PC program gets through the simulated line and firmware.
+  Target: at least 90 % of the link limit.
+* latency: each /betty/joint_command carries a head-pan goal unique in the run; it is traced
+  to its frame on the PC line (first byte onto the line, last byte readable) and to the bus
+  SYNC_WRITE that carries it. Parts: command -> first byte on the line (wall clock, mapped to
+  simulated cycles through the harness's `cycle` command; the mapping errs late, so this
+  errs high), the frame on the wire, firmware (last byte -> bus SYNC_WRITE start, exact in
+  cycles), total. Side by side: the same frames written straight into the pty by this
+  script (no ROS, no bridge). Target: median total 5 ms or less.
 
 The firmware's tick is held at 1000 Hz through the KERNEL frame (bridge_node parameter
 kernel_tick_hz) for the rate and the main latency rows; one latency row leaves the firmware's
-PID adaptive (its power-up state) for comparison.
+PID adaptive (its power-up state). The bridge paces its writes to 11 bits a byte here (its
+`bits_per_byte` parameter; 10 on a real adapter).
 """
 from __future__ import annotations
 
@@ -218,6 +223,33 @@ def measure_rate(sim, probe, tmp, proto, duration_s, bus_log, pc_log):
             'bus_pct_of_simavr_limit': 100.0 * bus_hz / lim['simavr_limit_hz'], **lim}
 
 
+def measure_ingest(sim, proto, duration_s, pc_log):
+    """The rate anchor: frames written back to back into the pty by this script.
+
+    However fast a program writes, the harness hands the firmware a byte only once it has
+    read the last one: this is the most SYNC_WRITEs per second the simulated line and the
+    firmware take in, for any PC program.
+    """
+    lim = limits(proto, SIMAVR_BYTE_CYCLES / F_CPU)
+    n = int(duration_s * lim['simavr_limit_hz'])
+    frames = b''.join(protocol.encode_sync(proto, [300 + 4 * (k % 100)] * 10, 100)
+                      for k in range(n))
+    with sim.serial(timeout=0.01, write_timeout=None) as port:
+        port.write(protocol.encode_kernel(protocol.KERNEL_MODE_FIXED, 1000))
+        time.sleep(0.3)
+        c0 = sim.flush_logs()
+        port.write(frames)                     # the harness buffers them: wait for the line
+        time.sleep(0.3 + duration_s * 1.4)
+        c1 = sim.flush_logs()
+    cpb = round(simavr_byte_s(pc_log) * F_CPU)
+    got = [f for f in pc_sync_writes(read_pc_log(pc_log), cpb) if c0 <= f[0] and f[1] < c1]
+    if len(got) < 2:
+        return {'protocol': proto, 'frames': len(got)}
+    span_s = (got[-1][1] - got[0][0]) / F_CPU
+    return {'protocol': proto, 'frames': len(got), 'ingest_hz': (len(got) - 1) / span_s
+            if span_s > 0 else 0.0}
+
+
 def measure_latency(sim, probe, tmp, proto, duration_s, bus_log, pc_log, kernel_tick_hz,
                     direct=False):
     """Commands with unique head-pan goals; each traced to the PC link and to the bus.
@@ -335,8 +367,13 @@ def main(argv=None):
                 lats.append(measure_latency(sim, probe, tmp, 'paper8', args.duration_s,
                                             bus_log, pc_log, 0))
                 for proto in ('paper8', 'full10'):
-                    rates.append(measure_rate(sim, probe, tmp, proto, args.duration_s, bus_log,
-                                              pc_log))
+                    rate = measure_rate(sim, probe, tmp, proto, args.duration_s, bus_log,
+                                        pc_log)
+                    ingest = measure_ingest(sim, proto, args.duration_s, pc_log)
+                    rate['anchor_ingest_hz'] = ingest.get('ingest_hz', float('nan'))
+                    rate['link_pct_of_anchor'] = 100.0 * rate['link_hz'] / rate[
+                        'anchor_ingest_hz']
+                    rates.append(rate)
                 state = sim.state()
         finally:
             probe.close()
@@ -344,15 +381,18 @@ def main(argv=None):
 
     print('\nSYNC_WRITE rate, bridge_node asked for 1000 Hz (firmware tick 1000 Hz)')
     print(f'{"protocol":8} {"bytes":>5} {"link Hz":>8} {"nominal":>8} {"%":>6} '
-          f'{"11-bit":>7} {"simavr":>7} {"%":>6} {"bus Hz":>7}')
+          f'{"11-bit":>7} {"simavr":>7} {"%":>6} {"anchor":>7} {"%":>6} {"bus Hz":>7}')
     for r in rates:
         print(f'{r["protocol"]:8} {r["frame_bytes"]:5d} {r["link_hz"]:8.1f} '
               f'{r["nominal_limit_hz"]:8.1f} {r["link_pct_of_nominal_limit"]:5.1f}% '
               f'{r["eleven_bit_limit_hz"]:7.1f} {r["simavr_limit_hz"]:7.1f} '
-              f'{r["link_pct_of_simavr_limit"]:5.1f}% {r["bus_hz"]:7.1f}')
+              f'{r["link_pct_of_simavr_limit"]:5.1f}% {r["anchor_ingest_hz"]:7.1f} '
+              f'{r["link_pct_of_anchor"]:5.1f}% {r["bus_hz"]:7.1f}')
     if rates:
         print(f'link Hz: SYNC_WRITE frames arriving at the firmware\'s UART per simulated '
-              f'second; bus Hz: Dynamixel SYNC_WRITEs the firmware puts on the bus.\n'
+              f'second; anchor: frames written back to back into the pty by this script '
+              f'(the most the simulated line and firmware take in); bus Hz: Dynamixel '
+              f'SYNC_WRITEs the firmware puts on the bus.\n'
               f'byte time: nominal 173.6 us (10 bits), 11 bits at 57600 {1e6 * 11 / BAUD:.1f}'
               f' us, simavr measured {rates[0]["simavr_byte_us"]:.1f} us')
     wire = {p: limits(p, SIMAVR_BYTE_CYCLES / F_CPU) for p in FRAME_BYTES}

@@ -73,6 +73,7 @@ def main():
     cv2.setNumThreads(1)
     if hasattr(os, 'sched_setaffinity'):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    print('load average (1, 5, 15 min) at start: %.2f %.2f %.2f' % os.getloadavg())
     area = default().drawing_area
     config = planner.PlannerConfig()
     rows, table3 = [], []
@@ -116,7 +117,7 @@ def main():
         print(f'{r["portrait"]:20s} {r["strokes"]:7d} {r["plan_time_median_s"] * 1e3:8.1f} '
               f'{r["pen_up_unordered_mm"]:18.0f} {r["pen_up_greedy_mm"]:7.0f} '
               f'{r["pen_up_ours_mm"]:7.0f} {r["pen_up_vpype_linesort_mm"]:15.0f} '
-              f'{r["ratio_vs_linesort"]:6.2f} {r["pen_up_vpype_two_opt_mm"]:12.0f}')
+              f'{r["ratio_vs_linesort"]:6.3f} {r["pen_up_vpype_two_opt_mm"]:12.0f}')
     print('\nTable 3: dots after pixel reduction (Fig. 11) per pixel distance PD')
     print(f'{"portrait":20s} {"size":>5s} {"edge px":>8s} ' +
           ' '.join(f'{"PD=" + str(pd):>7s}' for pd in PDS))
@@ -133,7 +134,8 @@ def main():
            'plan_time_met': time_ok, 'pen_up_ratio_met': ratio_ok, 'portraits': rows,
            'table3': table3, 'planner_config': config.__dict__, 'repeats': args.repeats,
            'vpype': vp.__version__, 'numpy': np.__version__,
-           'machine': platform.machine(), 'python': platform.python_version()}
+           'machine': platform.machine(), 'python': platform.python_version(),
+           'load_average_1_5_15': os.getloadavg()}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=1, default=str) + '\n')
     print(f'wrote {args.out}')

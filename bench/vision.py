@@ -130,6 +130,7 @@ def main():
     cv2.setNumThreads(1)
     if hasattr(os, 'sched_setaffinity'):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    print('load average (1, 5, 15 min) at start: %.2f %.2f %.2f' % os.getloadavg())
     frames = make_frames()
     grays = [(label, cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), truth) for label, f, truth in frames]
     for _, g, _ in grays:                       # warm up the cascade and caches
@@ -220,6 +221,7 @@ def main():
            'detector_config': face.DEFAULT_CONFIG.__dict__,
            'edge_config': edges.DEFAULT_CONFIG.__dict__,
            'opencv': cv2.__version__, 'machine': platform.machine(),
+           'load_average_1_5_15': os.getloadavg(),
            'python': platform.python_version()}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=1, default=str) + '\n')

@@ -27,6 +27,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint
 
+from betty_bridge import protocol
 from betty_bridge import units
 from betty_bringup import graph
 from betty_description import default
@@ -167,7 +168,8 @@ def ros():
     rclpy.shutdown()
 
 
-def test_bridge_drives_the_firmware_and_survives_an_unplugged_pty(ros, tmp_path):
+@pytest.mark.parametrize('proto', ['full10', 'paper8'])
+def test_bridge_drives_the_firmware_and_survives_an_unplugged_pty(ros, tmp_path, proto):
     reason = simavr_harness.missing()
     if reason:
         pytest.skip(reason)
@@ -176,11 +178,11 @@ def test_bridge_drives_the_firmware_and_survives_an_unplugged_pty(ros, tmp_path)
     with simavr_harness.SimavrHarness(bus_log=bus_log) as sim:
         relay = PtyRelay(sim.port, link_path)
         bridge = graph.NodeProcess('betty_bridge', 'bridge_node', log_dir=tmp_path, params={
-            'port': str(link_path), 'rate_hz': 50.0, 'protocol': 'full10',
+            'port': str(link_path), 'rate_hz': 50.0, 'protocol': proto,
             'diagnostics_period_s': 0.25}).start()
         probe = Probe()
         try:
-            _drive_and_check(sim, relay, bridge, probe, bus_log)
+            _drive_and_check(sim, relay, bridge, probe, bus_log, proto)
         finally:
             code = bridge.stop(timeout_s=5.0)
             probe.node.destroy_node()
@@ -188,7 +190,7 @@ def test_bridge_drives_the_firmware_and_survives_an_unplugged_pty(ros, tmp_path)
         assert code == 0, f'bridge_node exit code {code}; log:\n{bridge.log_text()[-2000:]}'
 
 
-def _drive_and_check(sim, relay, bridge, probe, bus_log):
+def _drive_and_check(sim, relay, bridge, probe, bus_log, proto):
     log = bridge.log_text
     assert probe.spin_until(lambda: len(probe.joint_states) >= 3, 30.0), \
         f'no /joint_states from bridge_node; its log:\n{log()[-2000:]}'
@@ -206,7 +208,7 @@ def _drive_and_check(sim, relay, bridge, probe, bus_log):
     for n, q in target.items():
         q_final[NAMES.index(n)] = q
     # joints the trajectory did not name held the goal the bridge seeded them with
-    want = units.goal_positions(M, q_final)
+    want = np.array(protocol.quantize(proto, units.goal_positions(M, q_final)))
     held = [i for i, n in enumerate(NAMES) if n not in target]
 
     def servo_goals():
@@ -278,12 +280,13 @@ def _drive_and_check(sim, relay, bridge, probe, bus_log):
     assert probe.status('bridge/link').get('link_state') == 'connected' or probe.spin_until(
         lambda: probe.status('bridge/link').get('link_state') == 'connected', 5.0)
     pan = NAMES.index('head_pan')
-    stale_goal = units.goal_positions(M, np.where(np.arange(10) == pan, stale_target,
-                                                  q_final))[pan]
+    stale_goal = protocol.quantize(proto, units.goal_positions(
+        M, np.where(np.arange(10) == pan, stale_target, q_final)))[pan]
     time.sleep(0.5)
     assert servo_goals()[pan] != stale_goal, 'the trajectory sent while unplugged was replayed'
     # and it takes new commands again
     probe.traj_pub.publish(trajectory(['head_pan'], [(0.6, [-0.3])]))
-    new_goal = units.goal_positions(M, np.where(np.arange(10) == pan, -0.3, q_final))[pan]
+    new_goal = protocol.quantize(proto, units.goal_positions(
+        M, np.where(np.arange(10) == pan, -0.3, q_final)))[pan]
     assert probe.spin_until(lambda: servo_goals()[pan] == new_goal, 10.0)
     assert 'link down' in log() and log().count('link connected') >= 2

@@ -17,8 +17,8 @@ find_path(SIMAVR_INCLUDE_DIR simavr/sim_avr.h)
 find_library(SIMAVR_LIBRARY simavr)
 find_library(ELF_LIBRARY elf)
 if(NOT SIMAVR_INCLUDE_DIR OR NOT SIMAVR_LIBRARY OR NOT ELF_LIBRARY)
-  message(WARNING "simavr harness skipped: install libsimavr-dev and libelf-dev "
-                  "(found include=${SIMAVR_INCLUDE_DIR} simavr=${SIMAVR_LIBRARY} elf=${ELF_LIBRARY})")
+  message(WARNING "simavr harness skipped: install libsimavr-dev and libelf-dev (found "
+                  "include=${SIMAVR_INCLUDE_DIR} simavr=${SIMAVR_LIBRARY} elf=${ELF_LIBRARY})")
   return()
 endif()
 

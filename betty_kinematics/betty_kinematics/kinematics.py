@@ -287,7 +287,7 @@ def ik(p, arm: str = 'right', q_prev=None, model=None, tol_m: float = 1e-9,
     n = int(np.prod(lead, dtype=np.int64))
     flat = p.reshape(n, 3)
     if q_prev is None:
-        ref = np.broadcast_to(c.home_rad, (n, 3))
+        ref = None                 # the home pose, as scalars: cheapest for the solver
     else:
         qp = _as_points(q_prev, 'q_prev')
         try:
@@ -306,7 +306,8 @@ def ik(p, arm: str = 'right', q_prev=None, model=None, tol_m: float = 1e-9,
     branch = np.empty(n, dtype=np.int8)
     for start in range(0, n, _BLOCK):
         stop = min(start + _BLOCK, n)
-        _ik_block(c, flat[start:stop], ref[start:stop], tol_m, tol_rad, q[:, start:stop],
+        _ik_block(c, flat[start:stop], None if ref is None else ref[start:stop], tol_m,
+                  tol_rad, q[:, start:stop],
                   ok[start:stop], reason[start:stop], sols[:, :, start:stop],
                   sols_ok[:, start:stop], branch[start:stop])
     return IkResult(q=q.T.reshape(lead + (3,)), ok=ok.reshape(lead),
@@ -322,19 +323,27 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
     px = p[:, 0] - c.shoulder_m[0]
     py = p[:, 1] - c.shoulder_m[1]
     pz = p[:, 2] - c.shoulder_m[2]
-    ref = np.array(ref, dtype=float)          # own copy, (m, 3)
+    m = px.shape[0]
+    # the reference pose per joint: a scalar (home) or an own (m,) column
+    if ref is None:
+        refs = [float(v) for v in c.home_rad]
+        ref_finite = True
+    else:
+        refs = [np.array(ref[:, j], dtype=float) for j in range(3)]
+        ref_finite = np.isfinite(refs[0] + refs[1] + refs[2])
 
     # Non-finite targets (or references) are replaced by a harmless point, flagged, and
     # never reach a sqrt/arccos, so no numpy warning can escape.
     r2 = px * px + py * py + pz * pz
-    ref_finite = np.isfinite(ref).all(axis=1)
     finite = np.isfinite(r2) & ref_finite
     all_finite = bool(finite.all())
     if not all_finite:
         bad = ~finite
         px[bad], py[bad], pz[bad] = l0 + l1, 0.0, 0.0
         r2[bad] = (l0 + l1) ** 2
-        ref[~ref_finite] = c.home_rad
+        if ref is not None:
+            for j in range(3):
+                refs[j][~ref_finite] = c.home_rad[j]
 
     # Elbow from the law of cosines on the shoulder-elbow-tip triangle.
     two_l0l1 = 2.0 * l0 * l1
@@ -354,9 +363,11 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
     # r^2), xy^2 - h^2 near the shoulder-frontal axis. Negative = inside the cone about the
     # frontal axis that the arm cannot reach.
     xy2 = px * px + py * py
-    use_rho = rho * rho + pz * pz < r2
-    axis_hole = np.where(use_rho, np.abs(pz) > np.abs(rho) + tol_m,
-                         np.sqrt(xy2) < hs - tol_m)
+    rho2, pz2 = rho * rho, pz * pz
+    use_rho = rho2 + pz2 < r2
+    w2 = np.where(use_rho, rho2 - pz2, xy2 - hs * hs)
+    # |z| > |rho| + tol resp. |xy| < |h| - tol, to first order in tol
+    axis_hole = w2 < (-2.0 * tol_m) * np.where(use_rho, np.abs(rho), hs)
     if axis_hole.any():
         # Near the outer (inner) sphere the cone shrinks to the pole, which is reachable
         # with the arm stretched (folded): snap those points onto the sphere.
@@ -367,16 +378,19 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
         for snap, c3_snap in ((snap_out, 1.0), (snap_in, -1.0)):
             c3[snap], hs[snap], rho[snap] = c3_snap, 0.0, l0 + l1 * c3_snap
             t3[snap] = math.acos(c3_snap)
-            use_rho[snap] = False
+            w2[snap] = xy2[snap]
             axis_hole[snap] = False
-    w = np.sqrt(np.maximum(np.where(use_rho, rho * rho - pz * pz, xy2 - hs * hs), 0.0))
+    w = np.sqrt(np.maximum(w2, 0.0))
 
     psi = np.arctan2(py, px)
     alpha = np.arctan2(hs, w)                        # [0, pi/2]
     beta = np.arctan2(pz, w)
     neg_rho = rho < 0.0
-    t2_reg = np.where(neg_rho, beta + math.pi, beta)
-    t2_flip = np.where(neg_rho, -beta, math.pi - beta)
+    if neg_rho.any():
+        t2_reg = np.where(neg_rho, beta + math.pi, beta)
+        t2_flip = np.where(neg_rho, -beta, math.pi - beta)
+    else:
+        t2_reg, t2_flip = beta, math.pi - beta
 
     # Free joints at singular points: q1 when the target is on the shoulder-frontal axis,
     # q2 when the elbow folds the tip onto the shoulder-lateral axis (rho = 0). Take the
@@ -388,11 +402,11 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
     theta2 = (t2_reg, t2_reg, t2_flip, t2_flip)
     theta3 = (-t3, t3, -t3, t3)
     if free1.any():                 # theta1 entries are distinct fresh arrays
-        q1_free = np.clip(ref[free1, 0], lim[0, 0], lim[0, 1])
+        q1_free = np.clip(np.broadcast_to(refs[0], (m,))[free1], lim[0, 0], lim[0, 1])
         for t in theta1:
             t[free1] = q1_free
     if free2.any():                 # t2_reg and t2_flip are fresh arrays
-        q2_free = np.clip(ref[free2, 1], lim[1, 0], lim[1, 1])
+        q2_free = np.clip(np.broadcast_to(refs[1], (m,))[free2], lim[1, 0], lim[1, 1])
         t2_reg[free2] = q2_free
         t2_flip[free2] = q2_free
 
@@ -400,7 +414,6 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
     if not all_finite:
         geometric &= finite
     center = lim.mean(axis=1)
-    m = px.shape[0]
     # Wrap, limit-check and clip each distinct candidate angle once: q1 differs in all four
     # branches, q2 only between regular and flipped, q3 only between the elbow signs.
     distinct = ((theta1, (0, 1, 2, 3)), (theta2, (0, 0, 2, 2)), (theta3, (0, 1, 0, 1)))
@@ -421,7 +434,7 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
             inside &= theta <= hi + tol_rad
             clipped = sols_out[k, j]
             np.minimum(np.maximum(theta, lo, out=clipped), hi, out=clipped)
-            diff = clipped - ref[:, j]
+            diff = clipped - refs[j]
             done[use[k]] = (clipped, inside, diff * diff)
         per_joint.append([done[use[k]] for k in range(4)])
     # the shared angles into the slots of the branches that reuse them
@@ -432,7 +445,7 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
     best_score = np.full(m, np.inf)
     best = np.full(m, -1, dtype=np.int8)
     for j in range(3):
-        q_out[j] = ref[:, j]
+        q_out[j] = refs[j]
     for k in range(4):
         (_, in1, d1), (_, in2, d2), (_, in3, d3) = (per_joint[j][k] for j in range(3))
         valid = geometric & in1
@@ -457,5 +470,5 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
     if not all_finite:
         reason[~finite] = IkReason.NOT_FINITE
         for j in range(3):
-            sols_out[:, j, ~finite] = ref[~finite, j]
+            sols_out[:, j, ~finite] = np.broadcast_to(refs[j], (m,))[~finite]
     reason_out[:] = reason

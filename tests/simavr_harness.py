@@ -57,7 +57,7 @@ def missing(elf=None) -> Optional[str]:
     if not HARNESS.is_file():
         return f'simavr harness not built: {HARNESS} (run `make firmware`)'
     if not elf.is_file():
-        return f'AVR firmware not built: {elf} (run `make firmware`)'
+        return f'AVR program not built: {elf} (run `make firmware`)'
     return None
 
 

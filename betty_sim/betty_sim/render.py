@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 
+import cv2
 import numpy as np
 
 from betty_description import mjcf
@@ -52,8 +53,9 @@ class TwinRenderer:
         m, tex = self.model, self._tex
         w, h = int(tex.width[0]), int(tex.height[0])
         if raster.shape != (h, w):
-            import cv2
             raster = cv2.resize(raster, (w, h), interpolation=cv2.INTER_AREA)
+        # thicken the lines for the picture: a 0.5 mm line seen from 0.8 m is sub-pixel
+        raster = cv2.erode(raster, np.ones((3, 3), np.uint8))
         ink = (255 - raster.astype(np.float32)) / 255.0
         paper = np.array([255, 255, 255], np.float32)
         rgb = paper * (1 - ink[..., None]) + np.array(INK_RGB, np.float32) * ink[..., None]

@@ -1,42 +1,406 @@
-"""sim_node: MuJoCo digital twin of Betty
+"""sim_node: the MuJoCo digital twin, standing in for bridge_node + firmware + servos.
 
-Thin ROS adapter; the maths lives in modules that never import rclpy.
+Thin ROS adapter over betty_sim.twin.Twin (no maths here). Topics (as bridge_node):
+  sub /betty/joint_trajectory  trajectory_msgs/JointTrajectory (reliable, depth 10)
+  sub /betty/joint_command     sensor_msgs/JointState, direct control
+  pub /joint_states            position, velocity, effort [N*m] (actuator force), sim time
+  pub /clock                   rosgraph_msgs/Clock, sim time
+  pub /diagnostics             sim/trajectory, sim/collisions, sim/kernel, sim/commands,
+                               sim/twin (see betty_sim/README.md)
+  pub /betty/sheet_image       sensor_msgs/Image mono8 of the sheet (SensorData QoS)
+Services:
+  ~/save   std_srvs/Trigger: write drawing.png, render.png, head_camera.png to output_dir
+  ~/reset  std_srvs/Trigger: back to the home keyframe, sheet and counters cleared
 """
+from __future__ import annotations
+
+import math
+import pathlib
+import time
+
+import cv2
+from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import KeyValue
+from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
-from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Image
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
+
+from betty_sim import commands
+from betty_sim import kernel_timing
+from betty_sim import pid as firmware_pid
+from betty_sim.twin import Twin
+
+TIMER_PERIOD_S = 0.005         # the simulation timer
+SLICE_WALL_S = 0.04            # most wall time one timer callback simulates (rtf 0)
+WALL_PUBLISH_MAX_HZ = 100.0    # /joint_states and /clock at most this often in wall time
+DIAG_PERIOD_S = 0.5            # /diagnostics in wall time (and at once on events)
+SHEET_PERIOD_S = 1.0           # /betty/sheet_image when the ink changed
+NS_PER_S = 1_000_000_000
+
+BRIDGE_PARAMS = ('protocol', 'on_invalid', 'rate_hz', 'moving_speed_rad_s', 'speed_margin',
+                 'min_speed_rad_s', 'command_speed_rad_s', 'jump_tolerance_rad')
+
+
+def _stamp(t_s: float):
+    from builtin_interfaces.msg import Time
+    ns = int(round(t_s * NS_PER_S))
+    return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
+
+
+def _kv(values: dict) -> list:
+    out = []
+    for k, v in values.items():
+        if isinstance(v, bool):
+            v = 'true' if v else 'false'
+        elif isinstance(v, float):
+            v = '' if not math.isfinite(v) else f'{v:.6g}'
+        out.append(KeyValue(key=k, value=str(v)))
+    return out
 
 
 class SimNode(Node):
 
-    def __init__(self):
-        super().__init__('sim_node')
+    def __init__(self, **kwargs):
+        super().__init__('sim_node', **kwargs)
+        d = commands.BridgeSettings()
+        self.declare_parameter('protocol', d.protocol, ParameterDescriptor(
+            description="SYNC_WRITE form: 'paper8' (14-byte frame, /4) or 'full10'"))
+        self.declare_parameter('on_invalid', d.on_invalid, ParameterDescriptor(
+            description="bad commands: 'reject' the message or 'clamp' it (as bridge_node)"))
+        self.declare_parameter('rate_hz', d.rate_hz, ParameterDescriptor(
+            description='bridge rate [Hz]: trajectories are sampled into frames this often'))
+        self.declare_parameter('moving_speed_rad_s', d.moving_speed_rad_s)
+        self.declare_parameter('speed_margin', d.speed_margin)
+        self.declare_parameter('min_speed_rad_s', d.min_speed_rad_s)
+        self.declare_parameter('command_speed_rad_s', d.command_speed_rad_s)
+        self.declare_parameter('jump_tolerance_rad', d.jump_tolerance_rad)
+        self.declare_parameter('real_time_factor', 1.0, ParameterDescriptor(
+            description='1.0 = wall clock; 0 = as fast as possible while a trajectory runs'))
+        self.declare_parameter('joint_state_rate_hz', 50.0, ParameterDescriptor(
+            description='/joint_states and /clock rate in sim time [Hz]'))
+        self.declare_parameter('output_dir', '.', ParameterDescriptor(
+            description='folder ~/save writes drawing.png, render.png, head_camera.png to'))
+        self.declare_parameter('render_width', 800)
+        self.declare_parameter('render_height', 600)
+        self.declare_parameter('kernel_start_hz', 10, ParameterDescriptor(
+            description='tick rate the kernel model boots with (the firmware: 10 Hz)'))
+        self.add_on_set_parameters_callback(self._check_params)
 
-        self.declare_parameter('protocol', 'full10')
-        self.declare_parameter('real_time_factor', 1.0)
+        self.twin = Twin(settings=self._bridge_settings(), kernel=self._make_kernel())
+        self.add_post_set_parameters_callback(self._apply_params)
 
         self.joint_pub = self.create_publisher(JointState, '/joint_states', 10)
         self.clock_pub = self.create_publisher(Clock, '/clock', 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(JointTrajectory, '/betty/joint_trajectory', lambda m: None, 10)
-        self.create_subscription(JointState, '/betty/joint_command', lambda m: None, 10)
-        self.get_logger().warn('sim_node cannot yet: simulate (twin not built yet)')
+        self.sheet_pub = self.create_publisher(Image, '/betty/sheet_image',
+                                               qos_profile_sensor_data)
+        self.create_subscription(JointTrajectory, '/betty/joint_trajectory',
+                                 self._on_trajectory, 10)
+        self.create_subscription(JointState, '/betty/joint_command', self._on_command, 10)
+        self.create_service(Trigger, '~/save', self._on_save)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+
+        self._renderer = None
+        self._last_error = ''
+        self._wall0 = time.monotonic()
+        self._sim0 = self.twin.time_s
+        self._last_pub_wall = 0.0
+        self._last_diag_wall = 0.0
+        self._last_sheet_wall = 0.0
+        self._sheet_version = -1
+        self._prev_state = self.twin.traj_state
+        self._prev_collisions = 0
+        self._rtf_meter = (time.monotonic(), self.twin.time_s)
+        self._rtf_measured = 0.0
+        self.timer = self.create_timer(TIMER_PERIOD_S, self._on_timer)
+        self.get_logger().info(
+            f'twin ready: protocol {self.twin.settings.protocol}, real_time_factor '
+            f'{self._rtf()}, kernel PID {self._pid_source}')
+
+    # -- parameters -----------------------------------------------------------------------
+    def _bridge_settings(self) -> commands.BridgeSettings:
+        return commands.BridgeSettings(**{k: self.get_parameter(k).value for k in BRIDGE_PARAMS})
+
+    def _rtf(self) -> float:
+        return float(self.get_parameter('real_time_factor').value)
+
+    def _make_kernel(self):
+        s = self._bridge_settings()
+        params = kernel_timing.KernelParams(
+            pc_frame_period_s=1.0 / s.rate_hz,
+            pc_frame_bytes=14 if s.protocol == 'paper8' else 25)
+        start = int(self.get_parameter('kernel_start_hz').value)
+        try:
+            pid = firmware_pid.Pid.load(start_hz=start)
+            self._pid_source = str(pid.path)
+        except firmware_pid.PidUnavailable as exc:
+            pid = None
+            self._pid_source = f'unavailable ({exc}); tick fixed at {start} Hz'
+            self.get_logger().warn(f'kernel model without the firmware PID: {exc}')
+        return kernel_timing.KernelModel(start, params, pid=pid)
+
+    def _check_params(self, params) -> SetParametersResult:
+        values = {k: self.get_parameter(k).value for k in BRIDGE_PARAMS}
+        for p in params:
+            if p.name in BRIDGE_PARAMS:
+                values[p.name] = p.value
+            elif p.name == 'real_time_factor':
+                if not (isinstance(p.value, float) and math.isfinite(p.value) and p.value >= 0):
+                    return SetParametersResult(
+                        successful=False,
+                        reason=f'real_time_factor must be a float >= 0, got {p.value!r}')
+            elif p.name in ('joint_state_rate_hz',):
+                if not (math.isfinite(p.value) and p.value > 0):
+                    return SetParametersResult(successful=False,
+                                               reason=f'{p.name} must be > 0, got {p.value!r}')
+            elif p.name in ('render_width', 'render_height', 'kernel_start_hz'):
+                if p.value <= 0:
+                    return SetParametersResult(successful=False,
+                                               reason=f'{p.name} must be > 0, got {p.value!r}')
+        try:
+            commands.BridgeSettings(**values).check()
+        except (TypeError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_params(self, params) -> None:
+        names = {p.name for p in params}
+        if names & set(BRIDGE_PARAMS):
+            self.twin.set_settings(self._bridge_settings())
+        if 'real_time_factor' in names:
+            self._wall0, self._sim0 = time.monotonic(), self.twin.time_s
+
+    # -- commands -------------------------------------------------------------------------
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        times = [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points]
+        positions = [list(p.positions) for p in msg.points]
+        velocities = [list(p.velocities) for p in msg.points]
+        try:
+            fixes = self.twin.on_trajectory(list(msg.joint_names), times, positions, velocities)
+        except commands.InvalidCommand as exc:
+            self._last_error = f'trajectory rejected: {exc}'
+            self.get_logger().error(self._last_error)
+            self._publish_diagnostics()
+            return
+        for f in fixes:
+            self.get_logger().warn(f'trajectory: {f}')
+        traj = self.twin.trajectory
+        self.get_logger().info(f'trajectory of {len(times)} points, '
+                               f'{traj.duration_s if traj else 0.0:.2f} s')
+        self._wall0, self._sim0 = time.monotonic(), self.twin.time_s
+        self._publish_diagnostics()
+
+    def _on_command(self, msg: JointState) -> None:
+        try:
+            fixes = self.twin.on_joint_command(list(msg.name), list(msg.position),
+                                               list(msg.velocity))
+        except commands.InvalidCommand as exc:
+            self._last_error = f'joint command rejected: {exc}'
+            self.get_logger().error(self._last_error)
+            self._publish_diagnostics()
+            return
+        for f in fixes:
+            self.get_logger().warn(f'joint command: {f}')
+
+    def _on_reset(self, request, response):
+        self.twin.reset()
+        self._wall0, self._sim0 = time.monotonic(), self.twin.time_s
+        self._last_error = ''
+        response.success = True
+        response.message = 'reset to keyframe home; sheet cleared'
+        self._publish_diagnostics()
+        return response
+
+    def _on_save(self, request, response):
+        out = pathlib.Path(str(self.get_parameter('output_dir').value)).expanduser()
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            raster = self.twin.sheet.raster()
+            files = {'drawing.png': raster}
+            if self._renderer is None:
+                from betty_sim.render import TwinRenderer
+                self._renderer = TwinRenderer(self.twin.model, self.twin.data)
+            self._renderer.paint_sheet(raster)
+            w = int(self.get_parameter('render_width').value)
+            h = int(self.get_parameter('render_height').value)
+            cam = self.twin.robot.camera
+            files['render.png'] = cv2.cvtColor(self._renderer.render('overview', w, h),
+                                               cv2.COLOR_RGB2BGR)
+            files['head_camera.png'] = cv2.cvtColor(
+                self._renderer.render('head_camera', cam.width_px, cam.height_px),
+                cv2.COLOR_RGB2BGR)
+            for name, img in files.items():
+                if not cv2.imwrite(str(out / name), img):
+                    raise OSError(f'cv2.imwrite could not write {out / name}')
+        except Exception as exc:  # noqa: BLE001 - a failed save is reported, never fatal
+            response.success = False
+            response.message = f'save to {out} failed: {exc}'
+            self.get_logger().error(response.message)
+            return response
+        response.success = True
+        response.message = ', '.join(str(out / n) for n in files)
+        self.get_logger().info(f'saved {response.message}')
+        return response
+
+    # -- simulation -----------------------------------------------------------------------
+    def _busy(self) -> bool:
+        return self.twin.traj_state in ('running', 'settling')
+
+    def _on_timer(self) -> None:
+        tw = self.twin
+        rtf = self._rtf()
+        chunk_s = 1.0 / float(self.get_parameter('joint_state_rate_hz').value)
+        wall_start = time.monotonic()
+        if rtf == 0.0 and self._busy():
+            while self._busy() and time.monotonic() - wall_start < SLICE_WALL_S:
+                tw.advance(chunk_s)
+                tw.progress()
+                self._after_chunk(fast=True)
+            self._wall0, self._sim0 = time.monotonic(), tw.time_s
+        else:
+            pace = rtf if rtf > 0 else 1.0
+            target = self._sim0 + pace * (time.monotonic() - self._wall0)
+            if target - tw.time_s > 1.0:          # fell behind by a second: do not catch up
+                self._wall0, self._sim0 = time.monotonic(), tw.time_s
+                target = tw.time_s + chunk_s
+            while tw.time_s + 0.5 * chunk_s <= target \
+                    and time.monotonic() - wall_start < SLICE_WALL_S:
+                tw.advance(chunk_s)
+                tw.progress()
+                self._after_chunk(fast=False)
+        now = time.monotonic()
+        if now - self._last_diag_wall >= DIAG_PERIOD_S:
+            self._publish_diagnostics()
+        if now - self._last_sheet_wall >= SHEET_PERIOD_S:
+            self._publish_sheet()
+
+    def _after_chunk(self, fast: bool) -> None:
+        now = time.monotonic()
+        if not fast or now - self._last_pub_wall >= 1.0 / WALL_PUBLISH_MAX_HZ:
+            self._publish_state()
+            self._last_pub_wall = now
+        state = self.twin.traj_state
+        if state != self._prev_state or self.twin.collision_count != self._prev_collisions:
+            new = self.twin.collision_count - self._prev_collisions
+            for ev in self.twin.collision_events[-new:] if new > 0 else []:
+                self.get_logger().warn(f'collision at t={ev.t_s:.3f} s: {ev.pair} '
+                                       f'({ev.geom_a} / {ev.geom_b})')
+            self._prev_state = state
+            self._prev_collisions = self.twin.collision_count
+            self._publish_state()
+            self._publish_diagnostics()
+            if state == 'done':
+                self._publish_sheet()
+
+    def _publish_state(self) -> None:
+        tw = self.twin
+        q, qd, tau = tw.joint_state()
+        stamp = _stamp(tw.time_s)
+        msg = JointState()
+        msg.header.stamp = stamp
+        msg.name = tw.robot.joint_names
+        msg.position, msg.velocity, msg.effort = q.tolist(), qd.tolist(), tau.tolist()
+        self.joint_pub.publish(msg)
+        self.clock_pub.publish(Clock(clock=stamp))
+
+    def _publish_sheet(self) -> None:
+        self._last_sheet_wall = time.monotonic()
+        sheet = self.twin.sheet
+        if sheet.version == self._sheet_version:
+            return
+        self._sheet_version = sheet.version
+        img = sheet.raster()
+        msg = Image()
+        msg.header.stamp = _stamp(self.twin.time_s)
+        msg.header.frame_id = 'sheet'
+        msg.height, msg.width = img.shape
+        msg.encoding = 'mono8'
+        msg.step = img.shape[1]
+        msg.data = img.tobytes()
+        self.sheet_pub.publish(msg)
+
+    def _status(self, name, level, message, values) -> DiagnosticStatus:
+        return DiagnosticStatus(level=bytes([level]), name=name, message=message,
+                                hardware_id='betty_twin', values=_kv(values))
+
+    def _publish_diagnostics(self) -> None:
+        tw = self.twin
+        now = time.monotonic()
+        self._last_diag_wall = now
+        w0, s0 = self._rtf_meter
+        if now - w0 >= 1.0:
+            self._rtf_measured = (tw.time_s - s0) / (now - w0)
+            self._rtf_meter = (now, tw.time_s)
+        prog = tw.progress()
+        out = DiagnosticArray()
+        out.header.stamp = _stamp(tw.time_s)
+        st = []
+        st.append(self._status('sim/trajectory', 0, prog['state'], {
+            'progress': round(prog['progress'], 4), 'done': prog['done'],
+            'state': prog['state'], 'sim_time_s': round(prog['sim_time_s'], 4),
+            'eta_s': round(prog['eta_s'], 3), 'trajectories': tw.traj_count}))
+        active = tw.collisions()
+        if active:
+            msg = 'collision: ' + '; '.join(ev.pair for ev in active)
+        elif tw.collision_count:
+            msg = f'no contact now; {tw.collision_count} collisions so far'
+        else:
+            msg = 'no collision'
+        st.append(self._status('sim/collisions', 1 if active else 0, msg, {
+            'active': '; '.join(f'{e.pair} ({e.geom_a}/{e.geom_b})' for e in active),
+            'count': tw.collision_count,
+            'events': '; '.join(f'{e.t_s:.3f} s {e.pair}'
+                                for e in tw.collision_events[-10:])}))
+        k = tw.kernel.stats() if tw.kernel is not None else {}
+        st.append(self._status('sim/kernel', 0 if k.get('reports') else 1,
+                               'kernel timing model' + (', no report yet'
+                                                        if not k.get('reports') else ''), {
+            'tick_hz': k.get('tick_hz', ''), 'latency_us': k.get('latency_us', ''),
+            'latency_mean_us': round(k['latency_mean_us'], 1) if 'latency_mean_us' in k else '',
+            'jitter_us': k.get('jitter_us', ''),
+            'jitter_mean_us': round(k['jitter_mean_us'], 1) if 'jitter_mean_us' in k else '',
+            'report_rate_hz': round(k['report_rate_hz'], 2) if 'report_rate_hz' in k else '',
+            'reports': k.get('reports', 0), 'pid': self._pid_source}))
+        bad = tw.rejected + tw.clamped
+        st.append(self._status('sim/commands', 1 if bad else 0,
+                               self._last_error or 'all commands valid', {
+            'rejected_messages': tw.rejected, 'clamped_values': tw.clamped,
+            'on_invalid': tw.settings.on_invalid, 'last_error': self._last_error}))
+        st.append(self._status('sim/twin', 0, 'running', {
+            'protocol': tw.settings.protocol, 'sim_time_s': round(tw.time_s, 4),
+            'real_time_factor': self._rtf(),
+            'measured_real_time_factor': round(self._rtf_measured, 2),
+            'strokes': len(tw.sheet.all_strokes()),
+            'ink_length_mm': round(tw.sheet.ink_length_mm(), 1),
+            'pen_down': tw.pen_down,
+            'peak_effort_nm': ','.join(f'{v:.3f}' for v in tw.peak_effort_nm),
+            'joint_names': ','.join(tw.robot.joint_names),
+            'goal_positions': ','.join(str(int(p)) for p in tw.goal_units),
+            'moving_speed_units': tw.speed_units}))
+        out.status = st
+        self.diag_pub.publish(out)
 
 
 def main(args=None):
     rclpy.init(args=args)
-    node = SimNode()
+    node = None
     try:
+        node = SimNode()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
 
 

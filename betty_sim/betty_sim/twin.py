@@ -34,6 +34,7 @@ from betty_sim.sheet import Sheet
 
 SETTLE_S = 0.3            # a trajectory is done this long after its last point
 MAX_EVENTS = 100
+KERNEL_HISTORY = 200
 
 
 @dataclasses.dataclass
@@ -123,6 +124,8 @@ class Twin:
         self.collision_count = 0
         self.rejected = 0
         self.clamped = 0
+        self.peak_effort_nm = np.zeros(self.n)
+        self.kernel_reports: list = []
         if self.kernel is not None:
             self.kernel.reset()
         self._tick()
@@ -153,6 +156,11 @@ class Twin:
             self.trajectory = None
             self.traj_state = 'settling'
             self._settle_until_s = self.traj_start_s + self._traj_duration_s + SETTLE_S
+
+    def set_settings(self, settings: commands.BridgeSettings) -> None:
+        """New bridge settings (protocol, rate, speeds); they apply from the next tick."""
+        settings.check()
+        self.settings = settings
 
     def on_trajectory(self, names, times_s, positions, velocities=None) -> list:
         """A JointTrajectory's fields; returns the fixes made, raises InvalidCommand."""
@@ -202,6 +210,9 @@ class Twin:
             commands.quantise(self.robot, self.settings.protocol, self.goal_q,
                               self.bridge_speed)
         self._next_tick_s += 1.0 / self.settings.rate_hz
+        if self.kernel is not None:
+            self.kernel_reports.extend(self.kernel.advance_to(self.time_s))
+            del self.kernel_reports[:-KERNEL_HISTORY]
 
     def progress(self) -> dict:
         """progress 0..1, done, state, sim_time_s, eta_s of the last trajectory."""
@@ -243,8 +254,8 @@ class Twin:
             self._steps += 1
             if self._steps % sample_every == 0:
                 self._sample_contacts()
-            if self.kernel is not None:
-                self.kernel.advance_to(d.time)
+            force = np.abs(d.actuator_force[act])
+            np.maximum(self.peak_effort_nm, force, out=self.peak_effort_nm)
 
     def _sample_contacts(self) -> None:
         d = self.data

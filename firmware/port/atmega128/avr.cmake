@@ -11,10 +11,14 @@ add_executable(betty_firmware.elf
 add_dependencies(betty_firmware.elf betty_limits)
 target_include_directories(betty_firmware.elf PRIVATE
   ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/port/atmega128 ${BETTY_GEN_DIR})
-target_compile_options(betty_firmware.elf PRIVATE
-  $<$<COMPILE_LANGUAGE:C>:${BETTY_WARNINGS} -ffunction-sections -fdata-sections -fstack-usage>
+# MCU, clock and -Os on the target itself, so a CMAKE_C_FLAGS given on the command line
+# cannot drop them
+target_compile_options(betty_firmware.elf PRIVATE -mmcu=${AVR_MCU}
+  $<$<COMPILE_LANGUAGE:C>:-Os ${BETTY_WARNINGS} -ffunction-sections -fdata-sections
+                          -fstack-usage>
   $<$<COMPILE_LANGUAGE:ASM>:-Wall -Werror>)
-target_link_options(betty_firmware.elf PRIVATE -Wl,--gc-sections
+target_compile_definitions(betty_firmware.elf PRIVATE F_CPU=${AVR_F_CPU})
+target_link_options(betty_firmware.elf PRIVATE -mmcu=${AVR_MCU} -Wl,--gc-sections
   -Wl,-Map=${CMAKE_CURRENT_BINARY_DIR}/betty_firmware.map)
 set_target_properties(betty_firmware.elf PROPERTIES
   RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

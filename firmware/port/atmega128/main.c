@@ -5,11 +5,20 @@
 #include "port_avr.h"
 #include "tasks.h"
 
-/* Stack sizes [bytes]: measured high-water marks plus margin (firmware/README.md). */
+/* Stack sizes [bytes]: static worst case and measured high water plus margin
+ * (firmware/README.md); -DSTACK_...= overrides them for experiments. */
+#ifndef STACK_IDLE
 #define STACK_IDLE 96u
+#endif
+#ifndef STACK_PC
 #define STACK_PC 128u
+#endif
+#ifndef STACK_SERVO
 #define STACK_SERVO 128u
+#endif
+#ifndef STACK_TORQUE
 #define STACK_TORQUE 192u
+#endif
 
 static uint8_t stack_idle[STACK_IDLE];
 static uint8_t stack_pc[STACK_PC];

@@ -64,3 +64,23 @@ add_test(NAME queue_size_rejected_at_compile_time
           ${CMAKE_CURRENT_SOURCE_DIR}/test/queue_bad_size.c)
 set_tests_properties(queue_size_rejected_at_compile_time PROPERTIES
   PASS_REGULAR_EXPRESSION "size must be a power of two")
+
+# Stack high-water marks of the AVR firmware under traffic, in simavr (needs libsimavr and
+# the AVR build; skipped when either is missing).
+find_path(BETTY_SIMAVR_INCLUDE simavr/sim_avr.h)
+find_library(BETTY_SIMAVR_LIB simavr)
+find_library(BETTY_ELF_LIB elf)
+find_program(BETTY_AVR_NM avr-nm)
+set(BETTY_AVR_ELF ${BETTY_REPO_ROOT}/build/firmware-avr/betty_firmware.elf CACHE FILEPATH
+    "AVR firmware the stack probe runs")
+if(BETTY_SIMAVR_INCLUDE AND BETTY_SIMAVR_LIB AND BETTY_ELF_LIB AND BETTY_AVR_NM)
+  add_executable(stack_probe tools/stack_probe.c)
+  target_include_directories(stack_probe PRIVATE ${BETTY_SIMAVR_INCLUDE})
+  # simavr's headers are not -Wextra clean: -Werror for this file, not for theirs
+  target_compile_options(stack_probe PRIVATE ${BETTY_WARNINGS} -Wno-unused-parameter)
+  target_link_libraries(stack_probe PRIVATE ${BETTY_SIMAVR_LIB} ${BETTY_ELF_LIB})
+  add_test(NAME avr_stack_headroom
+    COMMAND sh -c "test -f '${BETTY_AVR_ELF}' || exit 77; \
+${BETTY_AVR_NM} -S '${BETTY_AVR_ELF}' | $<TARGET_FILE:stack_probe> '${BETTY_AVR_ELF}' 4")
+  set_tests_properties(avr_stack_headroom PROPERTIES SKIP_RETURN_CODE 77)
+endif()

@@ -1,6 +1,6 @@
 """Bench: betty_kinematics batch IK and FK, side by side with roboticstoolbox-python.
 
-    .venv/bin/python bench/kinematics.py [--points 1000000] [--rtb-points 300] [--repeats 5]
+    .venv/bin/python bench/kinematics.py [--points 1000000] [--rtb-points 300] [--repeats 20]
                                          [--out bench/results/kinematics.json]
 
 Measures on one core (the process is pinned to one CPU), both arms:
@@ -14,7 +14,9 @@ Measures on one core (the process is pinned to one CPU), both arms:
     success rate, max error;
   * trajectory timing (`betty_kinematics.trajectory.plan`) of a portrait-sized path.
 Targets (issue 3): batch IK >= 1000 x ikine_LM's points/s and >= 5 M points/s, max error
-<= 1e-9 m. Prints a table and writes the JSON.
+<= 1e-9 m. Throughputs are the best of --repeats runs (the median is in the JSON): the
+machine is shared, and the best run is the one least disturbed by other processes; the
+load average at the start is recorded. Prints a table and writes the JSON.
 """
 from __future__ import annotations
 
@@ -144,10 +146,11 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--points', type=int, default=1_000_000)
     ap.add_argument('--rtb-points', type=int, default=300)
-    ap.add_argument('--repeats', type=int, default=5)
+    ap.add_argument('--repeats', type=int, default=20)
     ap.add_argument('--seed', type=int, default=3)
     ap.add_argument('--out', type=pathlib.Path, default=RESULTS)
     args = ap.parse_args()
+    load_1min = os.getloadavg()[0]
     cpu = pin_one_core()
     m = default()
     rng = np.random.default_rng(args.seed)
@@ -156,7 +159,8 @@ def main():
     traj = bench_trajectory(m, rng, args.repeats)
 
     print(f'\nbetty_kinematics vs roboticstoolbox-python, one core (cpu {cpu}), '
-          f'{args.points} targets, rtb on {args.rtb_points}')
+          f'{args.points} targets, rtb on {args.rtb_points}, best of {args.repeats}, '
+          f'load average {load_1min:.2f} at start')
     head = f'{"arm":6} {"what":24} {"betty [pt/s]":>14} {"rtb [pt/s]":>12} {"ratio":>9} ' \
            f'{"max err betty [m]":>18} {"max err rtb [m]":>16}'
     print(head)
@@ -182,7 +186,8 @@ def main():
         print(f'  target {name}: {"met" if ok else "NOT met"}')
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({
-        'bench': 'kinematics', 'cpu': cpu, 'python': platform.python_version(),
+        'bench': 'kinematics', 'cpu': cpu, 'load_average_1min_at_start': load_1min,
+        'repeats': args.repeats, 'python': platform.python_version(),
         'numpy': np.__version__, 'machine': platform.machine(),
         'targets': {'ik_points_s': TARGET_IK_POINTS_S, 'ik_speedup_vs_ikine_LM': TARGET_SPEEDUP,
                     'ik_max_error_m': TARGET_ERROR_M},

@@ -112,20 +112,35 @@ def make_rig(ros_context):
         rig.close()
 
 
-def run_node_and_interrupt(module: str, *ros_args, up_s: float = 3.0):
-    """Start `python -m module` as a process, SIGINT it after up_s; -> (rc, seconds, output)."""
+def run_node_and_interrupt(context, module: str, node_name: str, *ros_args,
+                           startup_timeout_s: float = 30.0):
+    """Start `python -m module`, wait until `node_name` is in the ROS graph, SIGINT it;
+    -> (return code or None if it hung, seconds from SIGINT to exit, output)."""
     import os
     import signal
     import subprocess
     import sys
     import time
+
+    import rclpy
     cmd = [sys.executable, '-m', module]
     if ros_args:
         cmd += ['--ros-args', *ros_args]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             env=dict(os.environ), text=True)
-    time.sleep(up_s)
-    assert proc.poll() is None, proc.communicate()[0]
+    probe = rclpy.create_node(f'sigint_probe_{node_name}', context=context)
+    try:
+        deadline = time.monotonic() + startup_timeout_s
+        while time.monotonic() < deadline and proc.poll() is None:
+            if node_name in probe.get_node_names():
+                break
+            time.sleep(0.1)
+        else:
+            proc.kill()
+            return proc.wait(), 0.0, f'{node_name} did not come up: ' + proc.communicate()[0]
+    finally:
+        probe.destroy_node()
+    time.sleep(0.5)                    # let it spin a little
     t0 = time.monotonic()
     proc.send_signal(signal.SIGINT)
     try:
@@ -138,5 +153,7 @@ def run_node_and_interrupt(module: str, *ros_args, up_s: float = 3.0):
 
 
 @pytest.fixture(scope='session')
-def interrupt_node():
-    return run_node_and_interrupt
+def interrupt_node(ros_context):
+    def run(module, node_name, *ros_args):
+        return run_node_and_interrupt(ros_context, module, node_name, *ros_args)
+    return run

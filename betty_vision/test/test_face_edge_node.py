@@ -106,6 +106,6 @@ def test_parameters_are_validated(make_rig):
 
 
 def test_exits_0_within_5_s_of_sigint(interrupt_node):
-    rc, seconds, out = interrupt_node('betty_vision.face_edge_node')
+    rc, seconds, out = interrupt_node('betty_vision.face_edge_node', 'face_edge_node')
     assert rc == 0, out
     assert seconds < 5.0

@@ -45,6 +45,7 @@ def test_bad_source_is_reported_and_the_node_keeps_running(make_rig, tmp_path):
 
 
 def test_exits_0_within_5_s_of_sigint(interrupt_node):
-    rc, seconds, out = interrupt_node('betty_vision.image_publisher', '-p', 'rate_hz:=5.0')
+    rc, seconds, out = interrupt_node('betty_vision.image_publisher', 'image_publisher',
+                                      '-p', 'rate_hz:=5.0')
     assert rc == 0, out
     assert seconds < 5.0

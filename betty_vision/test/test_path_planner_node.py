@@ -114,6 +114,6 @@ def test_bad_parameter_is_rejected(make_rig):
 
 
 def test_exits_0_within_5_s_of_sigint(interrupt_node):
-    rc, seconds, out = interrupt_node('betty_vision.path_planner_node')
+    rc, seconds, out = interrupt_node('betty_vision.path_planner_node', 'path_planner_node')
     assert rc == 0, out
     assert seconds < 5.0

@@ -9,9 +9,10 @@ Measures on one core (the process is pinned to one CPU), both arms:
     angles within the limits), and the max |FK(IK(p)) - p| over all of them;
   * batch FK (`betty_kinematics.fk`): points/s;
   * the anchor in the same run: roboticstoolbox-python's DHRobot built from the same DH table,
-    `ikine_LM` (position only, mask [1,1,1,0,0,0], tol 1e-10, from pose home) on --rtb-points
-    of the same targets, and `fkine` (one vectorised call) on the same targets: points/s,
-    success rate, max error;
+    `ikine_LM` (position only, mask [1,1,1,0,0,0], tol 1e-10 — rtb's tolerance is on
+    1/2 |e|^2, i.e. about 1.4e-5 m — from pose home, joint limits set) on --rtb-points of the
+    same targets, and `fkine` (one vectorised call) on the same targets: points/s, success
+    rate, max error;
   * trajectory timing (`betty_kinematics.trajectory.plan`) of a portrait-sized path.
 Targets (issue 3): batch IK >= 1000 x ikine_LM's points/s and >= 5 M points/s, max error
 <= 1e-9 m. Throughputs are the best of --repeats runs (the median is in the JSON): the

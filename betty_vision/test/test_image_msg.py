@@ -1,6 +1,9 @@
 """image_msg: both directions for every encoding, step padding, byte order, malformed input."""
 import array
 
+from hypothesis import given
+from hypothesis import settings
+from hypothesis import strategies as st
 import numpy as np
 import pytest
 from sensor_msgs.msg import Image
@@ -109,3 +112,17 @@ def test_array_that_does_not_fit_the_encoding_is_rejected():
 
 def test_error_is_a_value_error():
     assert issubclass(image_msg.ImageMessageError, ValueError)
+
+
+@settings(max_examples=60, deadline=None)
+@given(encoding=st.sampled_from(sorted(image_msg.ENCODINGS)), height=st.integers(0, 9),
+       width=st.integers(0, 9), pad=st.integers(0, 7), bigendian=st.booleans(),
+       seed=st.integers(0, 2 ** 16))
+def test_round_trip_property(encoding, height, width, pad, bigendian, seed):
+    image = sample(encoding, height, width, seed)
+    row = width * image.itemsize * (image.shape[2] if image.ndim == 3 else 1)
+    fields = image_msg.from_array(image, encoding, is_bigendian=int(bigendian), step=row + pad)
+    back = image_msg.fields_to_array(fields['height'], fields['width'], encoding,
+                                     fields['step'], fields['data'] + b'\x00' * 3,
+                                     fields['is_bigendian'])
+    np.testing.assert_array_equal(back, image)

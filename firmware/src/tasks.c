@@ -335,7 +335,9 @@ static void torque_finish_round(void)
         kernel_set_tick_hz((uint16_t)pid_update(&tasks_stats.pid, latency,
                                                 tasks_stats.jitter_us));
     }
-    if (++tq_reports >= TASKS_STATUS_EVERY) {
+    /* a STATUS put off for lack of room (a fault STATUS took it) goes out next round */
+    if (++tq_reports >= TASKS_STATUS_EVERY
+            && queue_ring_free(&tasks_report_q) >= PROTO_LEN_STATUS) {
         torque_send_status();
     }
 }
@@ -419,6 +421,9 @@ bool tasks_torque_step(void)
         return true;
     case TQ_FINISH:
     default:
+        if (queue_ring_free(&tasks_report_q) < PROTO_LEN_TORQUE) {
+            return false;           /* only after a fault STATUS used the round's room */
+        }
         torque_finish_round();
         tq_state = TQ_WAIT_ROOM;
         return true;

@@ -305,27 +305,46 @@ def bridge_speed_rad_s(qd_rad_s, settings: BridgeSettings, cap_rad_s: float) -> 
     return float(min(max(v, 1e-6), cap_rad_s))
 
 
-def quantise(robot, protocol: str, q_goal_rad, speed_rad_s: float):
-    """Goals [rad] and speed [rad/s] as the servos receive them through `protocol`.
+class Encoder:
+    """The bridge's encoding and the firmware's clamp for one robot (arrays precomputed)."""
 
-    Returns ((10,) goal [rad], Moving Speed [rad/s]; inf = register 0 = no limit,
-    (10,) goal positions [units], Moving Speed [units]).
-    """
-    if protocol not in PROTOCOLS:
-        raise ValueError(f'protocol must be one of {PROTOCOLS}, got {protocol!r}')
-    lim = robot.limits_rad()
-    q = np.clip(np.asarray(q_goal_rad, dtype=float), lim[:, 0], lim[:, 1])
-    pos = np.clip(np.rint(robot.rad_to_position(q)), 0, POSITION_MAX)
-    unit = robot.dynamixel.speed_unit_rad_s
-    v = float(speed_rad_s)
-    speed = 0 if v <= 0 else int(min(max(math.ceil(v / unit - 1e-9), 1), SPEED_MAX))
-    if protocol == 'paper8':
-        pos = np.clip(np.rint(pos / 4.0), 0, PAPER8_BYTE_MAX) * 4
-        ss = int(min(max(round(speed / 4.0), 0), PAPER8_BYTE_MAX))
-        if ss == 0 and speed > 0:
-            ss = 1
-        speed = 4 * ss
-    # the firmware clamps goals to the compiled-in joint limits
-    q_applied = np.clip(robot.position_to_rad(pos), lim[:, 0], lim[:, 1])
-    speed_applied = math.inf if speed == 0 else speed * unit
-    return q_applied, speed_applied, pos.astype(int), speed
+    def __init__(self, robot):
+        js = robot.joints
+        self.direction = np.array([j.direction for j in js], dtype=float)
+        self.offset_rad = np.array([j.zero_offset_rad for j in js])
+        self.unit_rad = robot.dynamixel.position_unit_rad
+        self.center = robot.dynamixel.center
+        self.speed_unit_rad_s = robot.dynamixel.speed_unit_rad_s
+        lim = robot.limits_rad()
+        self.lo, self.hi = lim[:, 0].copy(), lim[:, 1].copy()
+
+    def quantise(self, protocol: str, q_goal_rad, speed_rad_s: float):
+        """Goals [rad] and speed [rad/s] as the servos receive them through `protocol`.
+
+        Returns ((10,) goal [rad], Moving Speed [rad/s] (inf = register 0 = no limit),
+        (10,) goal positions [units], Moving Speed [units]).
+        """
+        if protocol not in PROTOCOLS:
+            raise ValueError(f'protocol must be one of {PROTOCOLS}, got {protocol!r}')
+        q = np.minimum(np.maximum(np.asarray(q_goal_rad, dtype=float), self.lo), self.hi)
+        pos = self.center + self.direction * (q - self.offset_rad) / self.unit_rad
+        pos = np.clip(np.rint(pos), 0, POSITION_MAX)
+        v = float(speed_rad_s)
+        speed = 0 if v <= 0 else int(min(max(math.ceil(v / self.speed_unit_rad_s - 1e-9), 1),
+                                         SPEED_MAX))
+        if protocol == 'paper8':
+            pos = np.clip(np.rint(pos / 4.0), 0, PAPER8_BYTE_MAX) * 4
+            ss = int(min(max(round(speed / 4.0), 0), PAPER8_BYTE_MAX))
+            if ss == 0 and speed > 0:
+                ss = 1
+            speed = 4 * ss
+        # the firmware clamps goals to the compiled-in joint limits
+        q_applied = self.offset_rad + self.direction * (pos - self.center) * self.unit_rad
+        q_applied = np.minimum(np.maximum(q_applied, self.lo), self.hi)
+        speed_applied = math.inf if speed == 0 else speed * self.speed_unit_rad_s
+        return q_applied, speed_applied, pos.astype(int), speed
+
+
+def quantise(robot, protocol: str, q_goal_rad, speed_rad_s: float):
+    """`Encoder(robot).quantise(...)`: see there."""
+    return Encoder(robot).quantise(protocol, q_goal_rad, speed_rad_s)

@@ -24,6 +24,13 @@ A discrete-event replay of firmware/src/kernel.c + tasks.c in continuous time [s
 
 With a PID (betty_sim.pid.Pid: the firmware's own C code) the loop closes as on the robot:
 each round's latency and jitter set the tick for the next.
+
+CPU costs are estimates except `finish_round_s`: the firmware's reports on simavr show every
+latency 312 us short of a whole number of ticks (the time from the end of one round to the
+first READ_DATA of the next: encoding the 49-byte report byte by byte under an interrupt
+lock, the 32-bit PID on an 8-bit core, the room check); 280 us plus the steps around it
+reproduce that, and with it the extra tick at 1000 Hz (the first answer of a round misses
+the next tick). tests/test_twin_timing.py compares model and harness.
 """
 from __future__ import annotations
 
@@ -61,7 +68,8 @@ class KernelParams:
     pc_tx_bytes: int = 128                      # TASKS_PC_TX_SIZE
     switch_s: float = 176 / 16e6                # context switch, switch.S cycle count
     step_s: float = 15e-6                       # one task step that makes progress
-    finish_round_s: float = 150e-6              # encode report, PID, status
+    pc_byte_s: float = 0.0                      # PC task CPU per report byte moved
+    finish_round_s: float = 280e-6              # close a round: encode, PID (see below)
 
     def byte_s(self, baud: float) -> float:
         return self.bits_per_byte / baud
@@ -169,6 +177,7 @@ class KernelModel:
                 self.pc_tx = level + moved
                 self.pc_tx_t = self.t
                 self.report_q -= moved
+                self.t += moved * p.pc_byte_s
                 progress = True
         return progress
 

@@ -63,7 +63,9 @@ class Sheet:
     def pen(self, p_torso_m, down: bool) -> None:
         """One sample of the pen tip: extend the current stroke when down, end it when up."""
         if down:
-            self._current.append(self.torso_to_sheet_mm(p_torso_m))
+            o = self.origin_torso_m
+            self._current.append(((float(p_torso_m[0]) - o[0]) * 1000.0,
+                                  (float(p_torso_m[2]) - o[2]) * 1000.0))
             self.version += 1
         elif self._current:
             self._finish()

@@ -69,6 +69,7 @@ class Twin:
         self.dof_adr = np.array([m.joint(n).dofadr[0] for n in names])
         self.act_ids = np.array([m.actuator(n).id for n in names])
         self.limits = self.robot.limits_rad()
+        self._encoder = commands.Encoder(self.robot)
         self.speed_cap_rad_s = float(np.min(self.robot.max_speeds_rad_s()))
         self.dt = float(m.opt.timestep)
 
@@ -81,6 +82,7 @@ class Twin:
         self.pen_site = m.site('r_hand').id
         self.pen_geom = m.geom('pen').id
         self.board_geom = m.geom('board').id
+        self._ink_pair = tuple(sorted((self.pen_geom, self.board_geom)))
         robot_bodies = {m.body(b).id for b in ('torso',)}
         self._robot_body = np.zeros(m.nbody, bool)
         for b in range(m.nbody):
@@ -88,10 +90,11 @@ class Twin:
             while m.body_parentid[root] != 0:
                 root = m.body_parentid[root]
             self._robot_body[b] = root in robot_bodies and b != 0
-        self._geom_body = m.geom_bodyid.copy()
+        self._geom_body = m.geom_bodyid.tolist()
         # The torso itself is fixed: torso against table/floor is not a robot motion.
-        self._moving_body = self._robot_body.copy()
-        self._moving_body[m.body('torso').id] = False
+        moving = self._robot_body.copy()
+        moving[m.body('torso').id] = False
+        self._moving_body = moving.tolist()
 
         self.kernel = kernel
         self.reset()
@@ -207,8 +210,7 @@ class Twin:
         """One bridge tick: sample, encode (protocol), firmware clamp -> servo goals."""
         self._sample_goal()
         self.servo_goal, self.servo_speed, self.goal_units, self.speed_units = \
-            commands.quantise(self.robot, self.settings.protocol, self.goal_q,
-                              self.bridge_speed)
+            self._encoder.quantise(self.settings.protocol, self.goal_q, self.bridge_speed)
         self._next_tick_s += 1.0 / self.settings.rate_hz
         if self.kernel is not None:
             self.kernel_reports.extend(self.kernel.advance_to(self.time_s))
@@ -235,43 +237,48 @@ class Twin:
     def advance(self, duration_s: float) -> None:
         """Simulate `duration_s` seconds (rounded to whole physics steps)."""
         steps = int(round(duration_s / self.dt))
-        m, d = self.model, self.data
+        m, d, dt, n = self.model, self.data, self.dt, self.n
         ctrl = d.ctrl
+        force = d.actuator_force
         act = self.act_ids
+        peak = self.peak_effort_nm
+        step = mujoco.mj_step
         sample_every = self.sample_every
-        for _ in range(steps):
-            if d.time + 0.5 * self.dt >= self._next_tick_s:
+        done = 0
+        while done < steps:
+            if d.time + 0.5 * dt >= self._next_tick_s:
                 self._tick()
-            # Speed-limited set point of each servo
-            err = self.servo_goal - self.setpoint
+            k = min(max(1, int(round((self._next_tick_s - d.time) / dt))), steps - done)
+            # each servo's set point over the next k steps: toward the goal at no more
+            # than the Moving Speed
             if math.isinf(self.servo_speed):
-                self.setpoint = self.servo_goal.copy()
+                sp = np.broadcast_to(self.servo_goal, (k, n))
             else:
-                lim = self.servo_speed * self.dt
-                self.setpoint += np.clip(err, -lim, lim)
-            ctrl[act] = self.setpoint
-            mujoco.mj_step(m, d)
-            self._steps += 1
-            if self._steps % sample_every == 0:
-                self._sample_contacts()
-            force = np.abs(d.actuator_force[act])
-            np.maximum(self.peak_effort_nm, force, out=self.peak_effort_nm)
+                reach = (self.servo_speed * dt) * np.arange(1, k + 1)[:, None]
+                sp = self.setpoint + np.clip(self.servo_goal - self.setpoint, -reach, reach)
+            for i in range(k):
+                ctrl[act] = sp[i]
+                step(m, d)
+                self._steps += 1
+                if self._steps % sample_every == 0:
+                    self._sample_contacts()
+                np.maximum(peak, np.abs(force[act]), out=peak)
+            self.setpoint = np.array(sp[-1])
+            done += k
 
     def _sample_contacts(self) -> None:
         d = self.data
         pen_on_board = False
         if self.contacts_enabled and d.ncon:
-            geoms = d.contact.geom[:d.ncon]
             seen = {}
-            for g1, g2 in geoms:
-                if {g1, g2} == {self.pen_geom, self.board_geom}:
+            for g1, g2 in d.contact.geom[:d.ncon].tolist():
+                key = (g1, g2) if g1 < g2 else (g2, g1)
+                if key == self._ink_pair:
                     pen_on_board = True
                     continue
                 b1, b2 = self._geom_body[g1], self._geom_body[g2]
-                if not (self._moving_body[b1] or self._moving_body[b2]):
-                    continue
-                key = (min(g1, g2), max(g1, g2))
-                seen[key] = (g1, g2, b1, b2)
+                if self._moving_body[b1] or self._moving_body[b2]:
+                    seen[key] = (g1, g2, b1, b2)
             if seen or self.active_pairs:
                 self._update_collisions(seen)
         elif self.active_pairs:

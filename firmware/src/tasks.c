@@ -25,6 +25,7 @@ tasks_stats_t tasks_stats;
 
 /* -- shared between tasks --------------------------------------------------------------- */
 static volatile uint8_t bus_owner;                    /* 0 free, else TASKS_* + 1 */
+static volatile uint8_t bus_waiter;                   /* next in line, 0 none */
 
 static proto_sync_t goals[TASKS_GOALS];               /* P: PC task, C: servo task */
 static volatile uint8_t goals_head, goals_tail;
@@ -55,14 +56,20 @@ static uint8_t tq_reports;                            /* reports since the last 
 static dxl_parser_t tq_parser;
 static uint8_t tq_seen_overflow[6];                   /* last overflow counts read */
 
-/* Try to take the bus for `who`; true if it is now held by who. */
+/* Try to take the bus for `who`; true if it is now held by who. A task refused while the
+ * bus is busy is next in line: the holder cannot take it straight back after releasing it
+ * (without this the torque task, which releases and re-takes the bus within one slice,
+ * would starve the servo task's SYNC_WRITEs). */
 static bool bus_acquire(uint8_t who)
 {
     bool ok;
     uint8_t s = port_irq_save();
 
-    if (bus_owner == 0u) {
+    if (bus_owner == 0u && (bus_waiter == 0u || bus_waiter == who)) {
         bus_owner = who;
+        bus_waiter = 0;
+    } else if (bus_owner != who && bus_waiter == 0u) {
+        bus_waiter = who;
     }
     ok = (bus_owner == who);
     port_irq_restore(s);
@@ -114,6 +121,7 @@ void tasks_init(void)
     tasks_bus_tx.overflows = 0;
     tasks_bus_rx.overflows = 0;
     bus_owner = 0;
+    bus_waiter = 0;
     goals_head = goals_tail = 0;
     goals_overflows = 0;
     kreq_pending = 0;

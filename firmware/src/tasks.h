@@ -20,8 +20,8 @@
  *   tasks_bus_rx    ring   P: USART0 RX interrupt   C: bus owner task
  * The goal FIFO (PC -> servo task) is a ring of whole SYNC_WRITEs with the same SPSC
  * discipline. The bus is shared by the servo and torque tasks through a one-byte lock
- * held for one packet (the torque task takes it per READ_DATA, so a SYNC_WRITE waits at
- * most one READ_DATA exchange).
+ * held for one packet exchange; a task refused while it is busy is next in line, so a
+ * SYNC_WRITE waits at most for the READ_DATA exchange in progress.
  */
 #ifndef BETTY_TASKS_H
 #define BETTY_TASKS_H

@@ -20,6 +20,9 @@ typedef struct {
     uint8_t silent[11];
     uint32_t sync_writes, reads;
     uint8_t last_sync[DXL_SYNC_LEN];
+    uint8_t reply[DXL_STATUS_READ_LEN];   /* answer on the wire after the Return Delay */
+    uint8_t reply_len;
+    uint32_t reply_at;
 } fake_servos_t;
 
 static fake_servos_t fake_servos;
@@ -46,9 +49,21 @@ static void fake_servos_packet(const uint8_t *p, uint8_t n)
         }
         dxl_encode_read_status(id, fake_servos.error[id], fake_servos.pos[id], 0,
                                fake_servos.load[id], reply);
-        for (int i = 0; i < (int)DXL_STATUS_READ_LEN; i++) {
-            queue_ring_put(&tasks_bus_rx, reply[i]);
+        memcpy(fake_servos.reply, reply, sizeof reply);
+        fake_servos.reply_len = DXL_STATUS_READ_LEN;
+        /* 500 us Return Delay Time after the end of the READ_DATA */
+        fake_servos.reply_at = port_host_bus_busy_until + 500u * (PORT_TIME_HZ / 1000000UL);
+    }
+}
+
+/* The USART0 RX interrupt's part: a due answer lands in the bus receive queue. */
+static void fake_servos_wire(void)
+{
+    if (fake_servos.reply_len && (int32_t)(port_host_time - fake_servos.reply_at) >= 0) {
+        for (int i = 0; i < fake_servos.reply_len; i++) {
+            queue_ring_put(&tasks_bus_rx, fake_servos.reply[i]);
         }
+        fake_servos.reply_len = 0;
     }
 }
 
@@ -98,15 +113,23 @@ static void pc_send(const uint8_t *bytes, int n)
     }
 }
 
-/* Round robin over the task steps, time advancing step_us per step, until `reports`
- * reaches want_reports (0: no limit) or max_steps pass. */
+/* One slice of a task as on the target: its step runs until it would yield (bounded). */
+static void slice(bool (*step)(void))
+{
+    for (int n = 0; n < 64 && step(); n++) {
+    }
+}
+
+/* Round robin over the tasks, time advancing step_us per round, until `reports` reaches
+ * want_reports (0: no limit) or max_steps rounds pass. */
 static void run(int max_steps, int want_reports, uint32_t step_us)
 {
     for (int k = 0; k < max_steps && (want_reports == 0 || reports < want_reports); k++) {
+        fake_servos_wire();
         tasks_idle_step();
-        tasks_pc_step();
-        tasks_servo_step();
-        tasks_torque_step();
+        slice(tasks_pc_step);
+        slice(tasks_servo_step);
+        slice(tasks_torque_step);
         port_host_time += step_us * (PORT_TIME_HZ / 1000000UL);
         pc_read();
     }
@@ -138,9 +161,20 @@ static void test_sync_write_reaches_bus_clamped(void)
     /* the paper form: FF 01 19 82.. D1 -> every servo to 520 at speed 100 */
     static const uint8_t paper[] = {0xFF, 0x01, 0x19, 0x82, 0x82, 0x82, 0x82, 0x82, 0x82,
                                     0x82, 0x82, 0x82, 0x82, 0xD1};
+    /* sent while torque rounds run: the SYNC_WRITE waits for at most the READ_DATA
+     * exchange in progress (~0.7 ms here), it is not starved by the torque task */
+    run(23, 0, 100);
+    CHECK(fake_servos.reads > 0);
     pc_send(paper, sizeof paper);
-    run(50, 0, 100);
+    uint32_t sent_at = port_host_time;
+    for (int k = 0; k < 50 && fake_servos.sync_writes < 2; k++) {
+        run(1, 0, 100);
+    }
     CHECK_EQ(fake_servos.sync_writes, 2);
+    uint32_t wait_us = (port_host_time - sent_at) / (PORT_TIME_HZ / 1000000UL);
+    printf("SYNC_WRITE during torque rounds reached the bus after %u us (fake time)\n",
+           (unsigned)wait_us);
+    CHECK(wait_us <= 1500);
     CHECK_EQ(fake_servos.goal[5], 520);
     CHECK_EQ(fake_servos.speed[5], 100);
     CHECK_EQ(fake_servos.goal[4], 520);

@@ -16,6 +16,7 @@ void (*port_host_bus_hook)(const uint8_t *packet, uint8_t len);
 uint8_t port_host_bus_last[64];
 uint8_t port_host_bus_last_len;
 uint32_t port_host_bus_packets;
+uint32_t port_host_bus_busy_until;
 
 static uint8_t host_irq_enabled = 1;
 
@@ -28,6 +29,7 @@ void port_host_reset(void)
     port_host_pc_out_len = 0;
     port_host_bus_last_len = 0;
     port_host_bus_packets = 0;
+    port_host_bus_busy_until = 0;
     host_irq_enabled = 1;
 }
 
@@ -77,6 +79,8 @@ void port_bus_transmit(void)
         }
     }
     port_host_bus_packets++;
+    port_host_bus_busy_until = port_host_time
+                               + port_host_bus_last_len * 10u * (PORT_TIME_HZ / 1000000UL);
     if (port_host_bus_hook) {
         port_host_bus_hook(port_host_bus_last, port_host_bus_last_len);
     }
@@ -84,7 +88,7 @@ void port_bus_transmit(void)
 
 bool port_bus_tx_done(void)
 {
-    return true;   /* the fake bus sends a packet at once */
+    return (int32_t)(port_host_time - port_host_bus_busy_until) >= 0;
 }
 
 uintptr_t kernel_port_init_stack(uint8_t *stack, uint16_t size, void (*entry)(void))

@@ -234,7 +234,7 @@ def _drive_and_check(sim, relay, bridge, probe, bus_log, proto):
     #    of 4 load units per unit of position error (stall torque at 256 units), which moves
     #    as the arm settles: the report must lie between two snapshots around it, give or
     #    take two position units' worth (8 load units).
-    time.sleep(0.5)
+    probe.spin_until(lambda: False, 0.5)          # settle, keeping up with the messages
     unit_nm = 4 * M.dynamixel.load_unit_fraction * M.stall_torques_nm()
     unit_rad = M.dynamixel.position_unit_rad
 
@@ -246,9 +246,14 @@ def _drive_and_check(sim, relay, bridge, probe, bus_log, proto):
                 loads)
 
     before = snapshot()
-    n_js = len(probe.joint_states)
-    assert probe.spin_until(lambda: len(probe.joint_states) > n_js + 2, 5.0)
-    js = probe.joint_states[-1]
+    t_before = probe.node.get_clock().now().nanoseconds
+
+    def newer():                                  # published after the first snapshot
+        return [m for m in probe.joint_states
+                if m.header.stamp.sec * 10**9 + m.header.stamp.nanosec > t_before]
+
+    assert probe.spin_until(lambda: len(newer()) >= 3, 5.0)
+    js = newer()[-1]
     after = snapshot()
     effort = np.array(js.effort)
     lo = np.minimum(before[0], after[0]) - 2 * unit_nm

@@ -365,8 +365,12 @@ def scene_xml(m: RobotModel | None = None, robot_file: str = ROBOT_FILE) -> str:
     bs = 0.5 * np.array(b.size_m)
     top = b.top_y_m
     table_top = bc[1] - bs[1]
-    table_half = np.array([0.22, 0.015, 0.33])
-    table_center = np.array([bc[0] + 0.05, table_top - table_half[1], 0.0])
+    # the table: under the board, from just in front of the torso, wide enough for both arms
+    torso_front = m.body['torso_center_m'][0] + 0.5 * m.body['torso_size_m'][0]
+    tx0, tx1 = torso_front + 0.005, max(bc[0] + bs[0], torso_front) + 0.15
+    tz1 = max(abs(bc[2]) + bs[2], m.t1_m) + 0.05
+    table_half = np.array([0.5 * (tx1 - tx0), 0.015, tz1])
+    table_center = np.array([0.5 * (tx0 + tx1), table_top - table_half[1], 0.0])
     floor_y = -0.95
     x0, x1, z0, z1 = drawing_area_torso_m(m)
     w_px, h_px = sheet_size_px(m)

@@ -125,12 +125,12 @@ twin:
   servo_classes:                 # per servo model, joined to servo_models by name
     AX-12:
       compliance_slope_units: 16   # position error [units] at which the drive reaches stall
-      kv_nm_s_rad: 0.03            # velocity feedback of the position loop (clamped with kp)
+      kv_nm_s_rad: 0.2             # velocity feedback of the position loop (clamped with kp)
       armature_kgm2: 0.004         # rotor inertia reflected through the 254:1 gear train
       frictionloss_nm: 0.01        # gear-train Coulomb friction
     RX-64:
       compliance_slope_units: 16
-      kv_nm_s_rad: 0.4
+      kv_nm_s_rad: 1.5
       armature_kgm2: 0.02          # rotor inertia reflected through the 200:1 gear train
       frictionloss_nm: 0.03
   link_mass_kg:                  # structure without servos (servo masses: servo_models)

@@ -294,9 +294,11 @@ class Twin:
         m = self.model
         for key, (g1, g2, b1, b2) in seen.items():
             if key not in self.active_pairs:
-                names = sorted([(m.body(b1).name, m.geom(g1).name),
-                                (m.body(b2).name, m.geom(g2).name)],
-                               key=lambda bn: not self._moving_body[m.body(bn[0]).id])
+                # a static geom of the world (board, table, floor) goes by its own name
+                names = sorted([(m.body(b1).name if b1 else m.geom(g1).name, m.geom(g1).name),
+                                (m.body(b2).name if b2 else m.geom(g2).name, m.geom(g2).name)],
+                               key=lambda bn: not self._moving_body[
+                                   self._geom_body[m.geom(bn[1]).id]])
                 ev = CollisionEvent(self.time_s, names[0][0], names[1][0], names[0][1],
                                     names[1][1])
                 self.collision_count += 1

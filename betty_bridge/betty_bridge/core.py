@@ -254,9 +254,10 @@ class BridgeCore:
                 self.traj_state = 'cancelled'
             self.trajectory = None
             return Result(True, [], ['empty trajectory: motion stopped, holding the goals'])
+        start = self._trajectory_start(names, times_s, positions)
         try:
             checked = traj.check_trajectory(self.model, names, times_s, positions, velocities,
-                                            self.goals_q, self.settings.on_invalid,
+                                            start, self.settings.on_invalid,
                                             self.settings.jump_tolerance_rad)
         except traj.InvalidCommand as exc:
             self.rejected_messages += 1
@@ -267,6 +268,28 @@ class BridgeCore:
         self.traj_state = 'waiting' if start_delay_s > 0 else 'running'
         self.trajectories_accepted += 1
         return Result(True, [], checked.fixes)
+
+    def _trajectory_start(self, names, times_s, positions) -> np.ndarray:
+        """Where a trajectory starts: the current goals, or, when its point 0 at time 0 lies
+        at the present positions the robot reported (a trajectory planned from
+        /joint_states: a loaded servo stands a little off its goal), at point 0."""
+        start = self.goals_q
+        s = self.last_sample
+        if s is None or float(times_s[0]) != 0.0 or len(positions) == 0:
+            return start
+        known = self.model.joint_names
+        try:
+            idx = [known.index(n) for n in names]
+            q0 = np.asarray(positions[0], dtype=float)
+        except (ValueError, TypeError):
+            return start                    # check_trajectory names the problem
+        if q0.shape != (len(idx),) or not np.all(np.isfinite(q0)) or not s.answered[idx].all():
+            return start
+        if np.all(np.abs(q0 - s.position_rad[idx]) <= self.settings.jump_tolerance_rad):
+            lim = self.model.limits_rad()[idx]
+            start = start.copy()
+            start[idx] = np.clip(q0, lim[:, 0], lim[:, 1])
+        return start
 
     def on_joint_command(self, names, positions, velocities, now_s: float) -> Result:
         if not self.ready:

@@ -202,3 +202,22 @@ def test_empty_trajectory_stops_the_motion():
     assert c.on_trajectory([], [], [], [], now_s=1.0).accepted
     c.tick(3.0)
     assert np.allclose(c.goals_q, held) and c.traj_state == 'cancelled'
+
+
+def test_trajectory_may_start_at_the_reported_positions():
+    # a loaded servo stands off its goal: a trajectory planned from /joint_states starts
+    # at the present position, which is not a jump
+    c = ready_core(jump_tolerance_rad=0.02)
+    i = NAMES.index('r_shoulder_frontal')
+    present = units.goal_positions(M, M.pose('home'))
+    present[i] -= 8                                   # 0.04 rad below the goal
+    c.on_frames([report(1, present)], 0.1)
+    q_present = units.positions_to_rad(M, present)[i]
+    r = c.on_trajectory(['r_shoulder_frontal'], [0.0, 1.0], [[q_present], [q_present + 0.1]],
+                        [], now_s=0.2)
+    assert r.accepted, r.errors
+    c.tick(0.2)
+    assert c.goals_q[i] == pytest.approx(q_present)
+    # neither at the goals nor at the present positions: a jump
+    r = c.on_trajectory(['r_shoulder_frontal'], [0.0], [[q_present + 0.3]], [], now_s=0.3)
+    assert not r.accepted and 'jump' in r.errors[0]

@@ -407,6 +407,7 @@ class BridgeCore:
         st = self.last_status
         values = {
             'link_state': link_stats.pop('state', 'connected' if self.connected else 'down'),
+            'connected': self.connected,
             'protocol': self.settings.protocol,
             'frame_rate_hz': round(self.frame_rate.rate_hz(now_s), 2),
             'report_rate_hz': round(self.report_rate.rate_hz(now_s), 2),

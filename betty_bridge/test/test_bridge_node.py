@@ -171,6 +171,7 @@ def test_unplugged_link_drops_commands_and_recovers(rig, fake_firmware):
     assert rig.spin_until(
         lambda: (rig.status('bridge/commands') or {}).get('dropped_while_disconnected') == '1')
     assert rig.status('bridge/link')['link_state'] == 'disconnected'
+    assert rig.status('bridge/link')['connected'] == 'false'
     fake_firmware.open()
     n = len(fake_firmware.sync_writes())
     assert rig.spin_until(lambda: len(fake_firmware.sync_writes()) > n + 5)

@@ -11,6 +11,7 @@ Thin ROS adapter; the maths lives in face, edges, gate and image_msg.
 """
 import time
 
+import cv2
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
@@ -82,10 +83,18 @@ class FaceEdgeNode(Node):
             self._report(diagnostics.ERROR, text, {'topic': topic})
             return None
 
-    def _detect(self, gray):
-        if self.settings.detector == 'paper':
-            return face.detect_paper(gray)
-        return face.detect(gray, self.settings.detector_config)
+    def _detect(self, gray, topic):
+        """-> boxes, or None (reported) if OpenCV cannot process this image."""
+        try:
+            if self.settings.detector == 'paper':
+                return face.detect_paper(gray)
+            return face.detect(gray, self.settings.detector_config)
+        except (ValueError, cv2.error) as exc:
+            self.counts['rejected'] += 1
+            text = f'cannot detect faces in the {gray.shape} image on {topic}: {exc}'
+            self.get_logger().error(text)
+            self._report(diagnostics.ERROR, text, {'topic': topic})
+            return None
 
     def _on_stream(self, msg):
         self.counts['stream_frames'] += 1
@@ -96,7 +105,9 @@ class FaceEdgeNode(Node):
         if gray is None:
             return
         self.counts['stream_checks'] += 1
-        boxes = self._detect(gray)
+        boxes = self._detect(gray, '/camera/image_raw')
+        if boxes is None:
+            return
         triggered = self.gate.update(now_s, bool(boxes))
         if boxes:
             self.counts['faces_found'] += 1
@@ -108,7 +119,9 @@ class FaceEdgeNode(Node):
         gray = self._decode(msg, '/betty/face_image')
         if gray is None:
             return
-        boxes = self._detect(gray)
+        boxes = self._detect(gray, '/betty/face_image')
+        if boxes is None:
+            return
         if not boxes:
             self.counts['no_face'] += 1
             text = (f'no face found in the {gray.shape[1]}x{gray.shape[0]} image on '

@@ -99,7 +99,14 @@ class PathPlannerNode(Node):
             self._report(diagnostics.ERROR, text, {})
             return
         t0 = time.perf_counter()
-        plan = planner.plan(edge_image, self.model.drawing_area, self.config)
+        try:
+            plan = planner.plan(edge_image, self.model.drawing_area, self.config)
+        except ValueError as exc:          # e.g. an image with no pixels at all
+            self.counts['rejected'] += 1
+            text = f'rejected edge image on /betty/face_edges: {exc}'
+            self.get_logger().error(text)
+            self._report(diagnostics.ERROR, text, {})
+            return
         plan_time_s = time.perf_counter() - t0
         points_m, _ = drawing_path.plan_points(plan.strokes, self.model)
         self.path_pub.publish(path_message(points_m, self.get_clock().now().to_msg()))

@@ -100,6 +100,9 @@ def test_malformed_edges_are_rejected_and_the_node_goes_on(make_rig, portrait_ed
     probe.edges_pub.publish(bad)
     assert rig.spin_until(lambda: any('step 10 is shorter' in s.message
                                       for s in probe.statuses(diagnostics.ERROR)))
+    probe.send(np.zeros((0, 0), np.uint8))             # no pixels at all
+    assert rig.spin_until(lambda: any('has no pixels' in s.message
+                                      for s in probe.statuses(diagnostics.ERROR)))
     assert probe.paths == []
     probe.send(portrait_edges)
     assert rig.spin_until(lambda: bool(probe.paths), 10.0)

@@ -1,0 +1,204 @@
+"""sim_node in-process (trajectory to done, bad input, collision warning, save, reset,
+parameters) and as a process (exit 0 within 5 s of SIGINT)."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from betty_sim.sim_node import SimNode
+from builtin_interfaces.msg import Duration
+from diagnostic_msgs.msg import DiagnosticArray
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Image
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+RIGHT = ['r_shoulder_frontal', 'r_shoulder_lateral', 'r_elbow']
+
+
+@pytest.fixture(scope='module')
+def context():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    ctx.try_shutdown()
+
+
+class Rig:
+    def __init__(self, context, **params):
+        self.node = SimNode(context=context, parameter_overrides=[
+            Parameter(k, value=v) for k, v in params.items()])
+        self.probe = rclpy.create_node('sim_probe', context=context)
+        self.ex = SingleThreadedExecutor(context=context)
+        self.ex.add_node(self.node)
+        self.ex.add_node(self.probe)
+        self.states, self.clocks, self.diags, self.sheets = [], [], [], []
+        p = self.probe
+        p.create_subscription(JointState, '/joint_states', self.states.append, 10)
+        p.create_subscription(Clock, '/clock', self.clocks.append, 10)
+        p.create_subscription(DiagnosticArray, '/diagnostics', self.diags.append, 10)
+        p.create_subscription(Image, '/betty/sheet_image', self.sheets.append,
+                              qos_profile_sensor_data)
+        self.traj_pub = p.create_publisher(JointTrajectory, '/betty/joint_trajectory', 10)
+        self.cmd_pub = p.create_publisher(JointState, '/betty/joint_command', 10)
+        assert self.spin_until(lambda: self.traj_pub.get_subscription_count() > 0
+                               and self.cmd_pub.get_subscription_count() > 0 and self.states)
+
+    def spin_until(self, cond, timeout_s=10.0):
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if cond():
+                return True
+            self.ex.spin_once(timeout_sec=0.02)
+        return cond()
+
+    def status(self, name):
+        for d in reversed(self.diags):
+            for s in d.status:
+                if s.name == name:
+                    return s
+        return None
+
+    def values(self, name):
+        s = self.status(name)
+        return {} if s is None else {kv.key: kv.value for kv in s.values}
+
+    def call(self, service):
+        cli = self.probe.create_client(Trigger, service)
+        assert self.spin_until(lambda: cli.service_is_ready())
+        fut = cli.call_async(Trigger.Request())
+        assert self.spin_until(fut.done, 30.0)
+        return fut.result()
+
+    def close(self):
+        self.ex.shutdown()
+        self.probe.destroy_node()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def rig(context, tmp_path):
+    r = Rig(context, real_time_factor=0.0, output_dir=str(tmp_path))
+    yield r
+    r.close()
+
+
+def trajectory(points, names=RIGHT):
+    msg = JointTrajectory()
+    msg.joint_names = names
+    for t, q in points:
+        msg.points.append(JointTrajectoryPoint(
+            positions=[float(x) for x in q],
+            time_from_start=Duration(sec=int(t), nanosec=int(round((t % 1) * 1e9)))))
+    return msg
+
+
+def test_a_trajectory_runs_to_done_in_sim_time(rig):
+    home = rig.node.twin.robot.pose('home')[4:7]
+    goal = home + [0.3, 0.2, 0.3]
+    rig.traj_pub.publish(trajectory([(1.0, goal), (2.0, home + [0.1, 0.1, 0.1])]))
+    assert rig.spin_until(lambda: rig.values('sim/trajectory').get('done') == 'true', 20)
+    v = rig.values('sim/trajectory')
+    assert float(v['progress']) == 1.0 and float(v['eta_s']) == 0.0
+    done_at = float(v['sim_time_s'])
+    assert done_at >= 2.3
+
+    def stamp(m):
+        return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+
+    assert rig.spin_until(lambda: stamp(rig.states[-1]) >= done_at - 1e-6)
+    last = rig.states[-1]
+    assert list(last.name) == rig.node.twin.robot.joint_names
+    assert len(last.position) == len(last.velocity) == len(last.effort) == 10
+    np.testing.assert_allclose(last.position[4:7], home + 0.1, atol=0.03)
+    assert any(abs(e) > 0.01 for e in last.effort)
+    t_clock = rig.clocks[-1].clock.sec + rig.clocks[-1].clock.nanosec * 1e-9
+    assert t_clock >= 2.0
+    k = rig.values('sim/kernel')
+    assert int(k['reports']) > 0 and int(k['tick_hz']) >= 10
+
+
+def test_a_bad_trajectory_is_rejected_and_the_node_goes_on(rig):
+    rig.traj_pub.publish(trajectory([(1.0, [0.0])], names=['r_wrist']))
+    assert rig.spin_until(lambda: 'r_wrist' in rig.values('sim/commands').get('last_error', ''))
+    assert rig.values('sim/commands')['rejected_messages'] == '1'
+    n = len(rig.states)
+    assert rig.spin_until(lambda: len(rig.states) > n + 3)
+
+
+def test_a_collision_is_a_warning_naming_the_bodies(rig):
+    cmd = JointState(name=RIGHT, position=[-1.6, 0.5, 0.0], velocity=[1.0, 1.0, 1.0])
+    rig.cmd_pub.publish(cmd)
+    rig.node.set_parameters([Parameter('real_time_factor', value=5.0)])
+    assert rig.spin_until(lambda: int(rig.values('sim/collisions').get('count', '0')) > 0, 20)
+    v = rig.values('sim/collisions')
+    assert 'r_forearm against board' in v['events']
+
+
+def test_save_writes_the_three_pictures_and_reset_clears(rig, tmp_path):
+    import cv2
+
+    from betty_sim import sheet as sheet_mod
+    tw = rig.node.twin
+    p = tw.sheet.sheet_mm_to_torso(np.array([[60.0, 60.0]]))[0]
+    import betty_kinematics as bk
+    q = bk.ik(p, 'right').q
+    rig.traj_pub.publish(trajectory([(2.0, q), (3.0, q)]))
+    assert rig.spin_until(lambda: rig.values('sim/trajectory').get('done') == 'true', 20)
+    assert rig.spin_until(lambda: bool(rig.sheets))
+    img = rig.sheets[-1]
+    assert img.encoding == 'mono8' and img.width == tw.sheet.size_px[0]
+    res = rig.call('/sim_node/save')
+    assert res.success, res.message
+    for name in ('drawing.png', 'render.png', 'head_camera.png'):
+        assert (tmp_path / name).is_file()
+    drawing = cv2.imread(str(tmp_path / 'drawing.png'), cv2.IMREAD_GRAYSCALE)
+    assert drawing.shape[::-1] == tw.sheet.size_px and (drawing < 128).any()
+    assert (drawing == sheet_mod.PAPER).mean() > 0.9
+    render = cv2.imread(str(tmp_path / 'render.png'))
+    assert render.shape[:2] == (600, 800) and render.std() > 20
+    res = rig.call('/sim_node/reset')
+    assert res.success and tw.time_s < 0.5 and tw.sheet.all_strokes() == []
+
+
+def test_bad_parameters_are_refused(rig):
+    results = rig.node.set_parameters([Parameter('protocol', value='paper9'),
+                                       Parameter('real_time_factor', value=-1.0),
+                                       Parameter('rate_hz', value=0.0)])
+    assert [r.successful for r in results] == [False, False, False]
+    assert 'paper9' in results[0].reason
+    ok = rig.node.set_parameters([Parameter('protocol', value='paper8')])
+    assert ok[0].successful and rig.node.twin.settings.protocol == 'paper8'
+
+
+def test_exits_0_within_5_s_of_sigint():
+    proc = subprocess.Popen([sys.executable, '-m', 'betty_sim.sim_node'],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=dict(os.environ))
+    deadline = time.monotonic() + 20
+    out = ''
+    while time.monotonic() < deadline and 'twin ready' not in out:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        out += line
+    assert proc.poll() is None, out
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    try:
+        rest, _ = proc.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        rest, _ = proc.communicate()
+        pytest.fail(f'no exit within 10 s of SIGINT: {out + rest}')
+    assert proc.returncode == 0, out + rest
+    assert time.monotonic() - t0 < 5.0

@@ -330,14 +330,24 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
         ref_finite = True
     else:
         refs = [np.array(ref[:, j], dtype=float) for j in range(3)]
-        ref_finite = np.isfinite(refs[0] + refs[1] + refs[2])
+        ref_finite = np.isfinite(refs[0]) & np.isfinite(refs[1]) & np.isfinite(refs[2])
+        for j in range(3):          # absurd (finite) references must not overflow distances
+            np.clip(refs[j], c.limits_rad[j, 0] - TWO_PI, c.limits_rad[j, 1] + TWO_PI,
+                    out=refs[j])
 
     # Non-finite targets (or references) are replaced by a harmless point, flagged, and
-    # never reach a sqrt/arccos, so no numpy warning can escape.
-    r2 = px * px + py * py + pz * pz
+    # never reach a sqrt/arccos, so no numpy warning can escape. A finite target so far
+    # away that |p|^2 overflows is replaced by a point beyond reach (TOO_FAR).
+    with np.errstate(over='ignore'):
+        r2 = px * px + py * py + pz * pz
     finite = np.isfinite(r2) & ref_finite
     all_finite = bool(finite.all())
+    huge = None
     if not all_finite:
+        huge = ~np.isfinite(r2) & np.isfinite(px) & np.isfinite(py) & np.isfinite(pz)
+        finite |= huge & ref_finite
+        px[huge], py[huge], pz[huge] = 2.0 * (l0 + l1), 0.0, 0.0
+        r2[huge] = (2.0 * (l0 + l1)) ** 2
         bad = ~finite
         px[bad], py[bad], pz[bad] = l0 + l1, 0.0, 0.0
         r2[bad] = (l0 + l1) ** 2

@@ -266,6 +266,10 @@ def test_nan_and_inf_give_per_point_failures(strict_numpy):
     assert np.isfinite(r.q).all() and np.isfinite(r.solutions).all()
     np.testing.assert_allclose(bk.fk(r.q[[0, 4]]), good, atol=1e-12)
     assert r.first_failure() == (1, IkReason.NOT_FINITE)
+    huge = bk.ik(np.array([[1e200, 0, 0], [0, -1e300, 1e300], good[0]]),
+                 q_prev=[[0, 0, 0], [0, 0, 0], [1e308, -1e308, 1e308]])
+    assert list(huge.reason) == [IkReason.TOO_FAR, IkReason.TOO_FAR, IkReason.OK]
+    assert np.linalg.norm(bk.fk(huge.q[2]) - good[0]) < 1e-9
     q_prev = np.zeros((5, 3))
     q_prev[4] = np.nan
     r = bk.ik(p, q_prev=q_prev)

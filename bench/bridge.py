@@ -4,7 +4,8 @@
 
 For both SYNC_WRITE forms (paper8: 14 bytes, full10: 25 bytes):
 
-* rate: bridge_node asked for far more than the link carries (rate_hz 1000). Achieved:
+* rate: bridge_node asked for more than the link carries (rate_hz = 1.1 x the nominal
+  limit: 453 Hz for paper8, 253 Hz for full10). Achieved:
   SYNC_WRITE frames arriving at the firmware's UART per simulated second (from the
   harness's PC-link log), and, for information, the Dynamixel SYNC_WRITEs the firmware puts
   on the bus. Next to: the link's physical limit, bytes x 10 bits / 57 600 baud (2.43 ms,
@@ -196,7 +197,8 @@ def goal_position(k):
 
 
 def measure_rate(sim, probe, tmp, proto, duration_s, bus_log, pc_log):
-    bridge = start_bridge(sim.port, tmp, f'rate_{proto}', protocol=proto, rate_hz=1000.0,
+    asked_hz = float(round(1.1 * limits(proto, SIMAVR_BYTE_CYCLES / F_CPU)['nominal_limit_hz']))
+    bridge = start_bridge(sim.port, tmp, f'rate_{proto}', protocol=proto, rate_hz=asked_hz,
                           kernel_tick_hz=1000)
     try:
         if not probe.wait_for_states(30.0):
@@ -215,7 +217,7 @@ def measure_rate(sim, probe, tmp, proto, duration_s, bus_log, pc_log):
     lim = limits(proto, cpb_s)
     link_hz = len(link) / window_s
     bus_hz = len(bus) / window_s
-    return {'protocol': proto, 'asked_hz': 1000.0, 'sim_window_s': window_s,
+    return {'protocol': proto, 'asked_hz': asked_hz, 'sim_window_s': window_s,
             'link_sync_writes': len(link), 'link_hz': link_hz,
             'link_pct_of_nominal_limit': 100.0 * link_hz / lim['nominal_limit_hz'],
             'link_pct_of_simavr_limit': 100.0 * link_hz / lim['simavr_limit_hz'],
@@ -313,13 +315,16 @@ def measure_latency(sim, probe, tmp, proto, duration_s, bus_log, pc_log, kernel_
 
 def _latencies(sent, clock, bus_log, pc_log):
     cpb_s = simavr_byte_s(pc_log)
-    link = pc_sync_writes(read_pc_log(pc_log), round(cpb_s * F_CPU))
-    bus = bus_sync_writes(read_bus_log(bus_log))
+    # only this run's frames: goals repeat from one run to the next
+    c_lo = min(c for _, _, c in clock.samples)
+    c_hi = max(c for _, _, c in clock.samples) + F_CPU // 2
+    link = [f for f in pc_sync_writes(read_pc_log(pc_log), round(cpb_s * F_CPU))
+            if c_lo <= f[0] <= c_hi]
+    bus = [(c, g) for c, g in bus_sync_writes(read_bus_log(bus_log)) if c_lo <= c <= c_hi]
     rows = {'to_wire_ms': [], 'wire_ms': [], 'firmware_ms': [], 'total_ms': []}
     on_link = on_bus = 0
     for t, goal in sent:
-        first = next((f for f in link if f[2].positions[PAN] == goal
-                      and clock.wall(f[0]) > t - 0.5), None)
+        first = next((f for f in link if f[2].positions[PAN] == goal), None)
         if first is None:
             continue
         on_link += 1
@@ -379,7 +384,8 @@ def main(argv=None):
             probe.close()
             rclpy.shutdown()
 
-    print('\nSYNC_WRITE rate, bridge_node asked for 1000 Hz (firmware tick 1000 Hz)')
+    print('\nSYNC_WRITE rate, bridge_node asked for 1.1 x the nominal limit '
+          '(firmware tick 1000 Hz)')
     print(f'{"protocol":8} {"bytes":>5} {"link Hz":>8} {"nominal":>8} {"%":>6} '
           f'{"11-bit":>7} {"simavr":>7} {"%":>6} {"anchor":>7} {"%":>6} {"bus Hz":>7}')
     for r in rates:

@@ -374,10 +374,11 @@ def scene_xml(m: RobotModel | None = None, robot_file: str = ROBOT_FILE) -> str:
     floor_y = -0.95
     x0, x1, z0, z1 = drawing_area_torso_m(m)
     w_px, h_px = sheet_size_px(m)
-    # The sheet plane: its local x runs along torso +x (image columns), its local y along
-    # torso +z (image rows) so the texture's rows map onto the drawing area's rows; its normal
-    # (local z = x cross y) points along -y, hence the plane faces the floor and the visible
-    # side is drawn through `sheet` with the texture flipped: see betty_sim.render.
+    # The sheet: a visual plane over the drawing area, 0.2 mm above the board top, facing up
+    # (xyaxes x = +x, y = -z, normal +y). MuJoCo maps texture row 0 to the plane's +y edge,
+    # i.e. the -z side: the raster's row 0 (v = 0, the drawing area's first image row) lands
+    # on the first row of the drawing area, column 0 on its near (-x) edge (tested in
+    # betty_sim/test/test_render.py through the sheet_top camera).
     sheet_center = (0.5 * (x0 + x1), top + 0.0002, 0.5 * (z0 + z1))
     cam = m.camera
     return '\n'.join([

@@ -14,6 +14,7 @@ Services:
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import pathlib
 import time
@@ -175,7 +176,12 @@ class SimNode(Node):
     def _apply_params(self, params) -> None:
         names = {p.name for p in params}
         if names & set(BRIDGE_PARAMS):
-            self.twin.set_settings(self._bridge_settings())
+            s = self._bridge_settings()
+            self.twin.set_settings(s)
+            if self.twin.kernel is not None:     # the PC stream the kernel model sees
+                self.twin.kernel.params = dataclasses.replace(
+                    self.twin.kernel.params, pc_frame_period_s=1.0 / s.rate_hz,
+                    pc_frame_bytes=14 if s.protocol == 'paper8' else 25)
         if 'real_time_factor' in names:
             self._wall0, self._sim0 = time.monotonic(), self.twin.time_s
 

@@ -9,6 +9,7 @@ A photo with no face publishes nothing downstream: it logs "no face found" and r
 A malformed image message is rejected (ERROR on /diagnostics) and the node keeps running.
 Thin ROS adapter; the maths lives in face, edges, gate and image_msg.
 """
+import signal
 import time
 
 import cv2
@@ -172,6 +173,9 @@ def main(args=None):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        # a second SIGINT (Ctrl-C twice, or a supervisor that signals again) must not
+        # interrupt the clean-up and turn a clean exit into a traceback
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -7,6 +7,8 @@ running idle). A source that cannot be opened or read is logged and reported on
 /diagnostics (ERROR, repeated every second while it lasts); the node keeps running. SensorData QoS.
 Thin ROS adapter; reading lives in image_source, conversion in image_msg.
 """
+import signal
+
 from diagnostic_msgs.msg import DiagnosticArray
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -103,6 +105,9 @@ def main(args=None):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        # a second SIGINT (Ctrl-C twice, or a supervisor that signals again) must not
+        # interrupt the clean-up and turn a clean exit into a traceback
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

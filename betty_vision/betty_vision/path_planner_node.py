@@ -10,6 +10,7 @@ that the graph learns the drawing is done, a WARN goes to /diagnostics, nothing 
 A malformed image is rejected (ERROR on /diagnostics) and the node keeps running.
 Thin ROS adapter; the maths lives in planner, drawing_path, svg and metrics.
 """
+import signal
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -157,6 +158,9 @@ def main(args=None):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        # a second SIGINT (Ctrl-C twice, or a supervisor that signals again) must not
+        # interrupt the clean-up and turn a clean exit into a traceback
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

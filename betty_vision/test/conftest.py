@@ -113,8 +113,9 @@ def make_rig(ros_context):
 
 
 def run_node_and_interrupt(context, module: str, node_name: str, *ros_args,
-                           startup_timeout_s: float = 30.0):
-    """Start `python -m module`, wait until `node_name` is in the ROS graph, SIGINT it;
+                           startup_timeout_s: float = 30.0, second_sigint_s=None):
+    """Start `python -m module`, wait until `node_name` is in the ROS graph, SIGINT it
+    (and again after second_sigint_s, as a supervisor that signals twice does);
     -> (return code or None if it hung, seconds from SIGINT to exit, output)."""
     import os
     import signal
@@ -143,6 +144,10 @@ def run_node_and_interrupt(context, module: str, node_name: str, *ros_args,
     time.sleep(0.5)                    # let it spin a little
     t0 = time.monotonic()
     proc.send_signal(signal.SIGINT)
+    if second_sigint_s is not None:
+        time.sleep(second_sigint_s)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
     try:
         out, _ = proc.communicate(timeout=10)
     except subprocess.TimeoutExpired:
@@ -154,6 +159,7 @@ def run_node_and_interrupt(context, module: str, node_name: str, *ros_args,
 
 @pytest.fixture(scope='session')
 def interrupt_node(ros_context):
-    def run(module, node_name, *ros_args):
-        return run_node_and_interrupt(ros_context, module, node_name, *ros_args)
+    def run(module, node_name, *ros_args, second_sigint_s=None):
+        return run_node_and_interrupt(ros_context, module, node_name, *ros_args,
+                                      second_sigint_s=second_sigint_s)
     return run

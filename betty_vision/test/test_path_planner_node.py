@@ -120,3 +120,11 @@ def test_exits_0_within_5_s_of_sigint(interrupt_node):
     rc, seconds, out = interrupt_node('betty_vision.path_planner_node', 'path_planner_node')
     assert rc == 0, out
     assert seconds < 5.0
+
+
+def test_a_second_sigint_during_shutdown_still_exits_0(interrupt_node):
+    for gap_s in (0.0, 0.05, 0.2):
+        rc, seconds, out = interrupt_node('betty_vision.path_planner_node', 'path_planner_node',
+                                          second_sigint_s=gap_s)
+        assert rc == 0, (gap_s, out)
+        assert seconds < 5.0

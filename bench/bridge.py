@@ -248,8 +248,9 @@ def measure_ingest(sim, proto, duration_s, pc_log):
     if len(got) < 2:
         return {'protocol': proto, 'frames': len(got)}
     span_s = (got[-1][1] - got[0][0]) / F_CPU
-    return {'protocol': proto, 'frames': len(got), 'ingest_hz': (len(got) - 1) / span_s
-            if span_s > 0 else 0.0}
+    ingest_hz = (len(got) - 1) / span_s if span_s > 0 else 0.0
+    return {'protocol': proto, 'frames': len(got), 'ingest_hz': ingest_hz,
+            'mean_byte_us': 1e6 / (ingest_hz * FRAME_BYTES[proto]) if ingest_hz else 0.0}
 
 
 def measure_latency(sim, probe, tmp, proto, duration_s, bus_log, pc_log, kernel_tick_hz,
@@ -376,6 +377,7 @@ def main(argv=None):
                                         pc_log)
                     ingest = measure_ingest(sim, proto, args.duration_s, pc_log)
                     rate['anchor_ingest_hz'] = ingest.get('ingest_hz', float('nan'))
+                    rate['anchor_mean_byte_us'] = ingest.get('mean_byte_us', float('nan'))
                     rate['link_pct_of_anchor'] = 100.0 * rate['link_hz'] / rate[
                         'anchor_ingest_hz']
                     rates.append(rate)
@@ -400,7 +402,9 @@ def main(argv=None):
               f'(the most the simulated line and firmware take in); bus Hz: Dynamixel '
               f'SYNC_WRITEs the firmware puts on the bus.\n'
               f'byte time: nominal 173.6 us (10 bits), 11 bits at 57600 {1e6 * 11 / BAUD:.1f}'
-              f' us, simavr measured {rates[0]["simavr_byte_us"]:.1f} us')
+              f' us, simavr measured {rates[0]["simavr_byte_us"]:.1f} us (fastest), '
+              + ', '.join(f'{r["protocol"]} back to back {r["anchor_mean_byte_us"]:.1f} us'
+                          for r in rates) + ' (mean, with the firmware\'s read delay)')
     wire = {p: limits(p, SIMAVR_BYTE_CYCLES / F_CPU) for p in FRAME_BYTES}
     print('\ncommand -> bus latency, medians [ms] (p90 in brackets); one frame on the wire: '
           + ', '.join(f'{p} {w["nominal_frame_ms"]:.2f} nominal / {w["simavr_frame_ms"]:.2f} '

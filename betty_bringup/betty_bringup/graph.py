@@ -101,6 +101,7 @@ class NodeProcess:
         self.log_path = log_dir / f'{name}.log' if log_dir else None
         self._env = dict(os.environ, PYTHONUNBUFFERED='1', **(env or {}))
         self.process = None
+        self._interrupted = False
 
     def start(self) -> 'NodeProcess':
         out = subprocess.DEVNULL
@@ -115,12 +116,18 @@ class NodeProcess:
     def alive(self) -> bool:
         return self.process is not None and self.process.poll() is None
 
+    def interrupt(self) -> None:
+        """One SIGINT, as Ctrl-C would (a second one would interrupt the node's clean-up)."""
+        if self.alive() and not self._interrupted:
+            self.process.send_signal(signal.SIGINT)
+            self._interrupted = True
+
     def stop(self, timeout_s: float = 5.0) -> int:
-        """SIGINT, as Ctrl-C would; SIGKILL after timeout_s. Returns the exit code."""
+        """Interrupt once; SIGKILL after timeout_s. Returns the exit code."""
         if self.process is None:
             return 0
         if self.process.poll() is None:
-            self.process.send_signal(signal.SIGINT)
+            self.interrupt()
             try:
                 self.process.wait(timeout=timeout_s)
             except subprocess.TimeoutExpired:
@@ -137,8 +144,7 @@ class NodeProcess:
 def stop_all(processes, timeout_s: float = 5.0) -> dict:
     """Stop every process (all signalled first, then waited for); name -> exit code."""
     for p in processes:
-        if p.alive():
-            p.process.send_signal(signal.SIGINT)
+        p.interrupt()
     deadline = time.monotonic() + timeout_s
     codes = {}
     for p in processes:

@@ -22,6 +22,8 @@ def build_parser() -> argparse.ArgumentParser:
     draw.add_argument('--px-per-mm', type=float, default=4.0, dest='px_per_mm',
                       help='raster resolution of the fidelity metrics')
     draw.add_argument('--start-timeout-s', type=float, default=60.0)
+    draw.add_argument('--discovery-settle-s', type=float, default=1.5,
+                      help='wait after every endpoint is seen, before sending the photo')
     draw.add_argument('--execute-timeout-s', type=float, default=0.0,
                       help='0 = from the trajectory length')
     draw.add_argument('--link-timeout-s', type=float, default=5.0,

@@ -8,6 +8,7 @@ report.json to the output folder. Exit codes: see report.EXIT_REASONS.
 from __future__ import annotations
 
 import dataclasses
+import os
 import pathlib
 import sys
 import time
@@ -126,17 +127,23 @@ class DrawWatcher(Node):
         if self.hardware == 'bridge':
             self.seen.joint_samples.append(dict(zip(msg.name, msg.position)))
 
-    def subscribers_ready(self) -> list:
-        """Which of the graph's inputs have no subscriber yet (empty = ready)."""
-        wanted = [('/betty/face_image', 'face_edge_node'),
-                  ('/betty/face_edges', 'path_planner_node'),
-                  ('/betty/drawing_path', 'ik_node'),
-                  ('/betty/joint_trajectory', f'{self.hardware}_node')]
+    def endpoints_missing(self) -> list:
+        """Which endpoints of the drawing pipeline are not discovered yet (empty = all)."""
+        hw = f'{self.hardware}_node'
+        wanted = [('/betty/face_image', 'sub', 'face_edge_node'),
+                  ('/betty/face_edges', 'pub', 'face_edge_node'),
+                  ('/betty/face_edges', 'sub', 'path_planner_node'),
+                  ('/betty/drawing_path', 'pub', 'path_planner_node'),
+                  ('/betty/drawing_path', 'sub', 'ik_node'),
+                  ('/betty/joint_trajectory', 'pub', 'ik_node'),
+                  ('/betty/joint_trajectory', 'sub', hw),
+                  ('/joint_states', 'pub', hw)]
         missing = []
-        for topic, node in wanted:
-            names = {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}
-            if node not in names:
-                missing.append(f'{node} on {topic}')
+        for topic, kind, node in wanted:
+            infos = (self.get_subscriptions_info_by_topic(topic) if kind == 'sub'
+                     else self.get_publishers_info_by_topic(topic))
+            if node not in {i.node_name for i in infos}:
+                missing.append(f'{node} {kind} {topic}')
         return missing
 
 
@@ -201,6 +208,7 @@ def run(args) -> int:
     # set before the nodes start so they and this process share it.
     from betty_vision import middleware
     middleware.configure_large_images()
+    os.environ.setdefault('MUJOCO_GL', 'egl')      # the twin renders offscreen
     hardware = 'bridge' if args.robot else 'sim'
     timings = {}
     report = {'image': str(image_path), 'hardware': hardware, 'protocol': args.protocol}
@@ -253,9 +261,13 @@ def _draw(args, w, procs, photo, out, report, timings, progress, t0):
     from betty_vision import image_msg
     seen = w.seen
     progress.show('start', 0.0)
-    if not _spin_until(w, lambda: not w.subscribers_ready(), args.start_timeout_s, procs):
+    if not _spin_until(w, lambda: not w.endpoints_missing(), args.start_timeout_s, procs):
         raise StageFailed(rep.EXIT_FAILED, f'nodes not up after {args.start_timeout_s} s: '
-                          f'waiting for {w.subscribers_ready()}')
+                          f'waiting for {w.endpoints_missing()}')
+    # Discovery is pairwise: this process seeing every endpoint does not mean the nodes
+    # have matched each other yet, and a reliable volatile message sent before that is lost.
+    settle_until = time.monotonic() + args.discovery_settle_s
+    _spin_until(w, lambda: time.monotonic() > settle_until, args.discovery_settle_s + 1, procs)
     timings['start'] = time.monotonic() - t0
 
     # -- face: one photo triggers one drawing ------------------------------------------------
@@ -311,8 +323,9 @@ def _draw(args, w, procs, photo, out, report, timings, progress, t0):
 
     def finished():
         p = seen.progress
-        return bool(p.get('done')) and p.get('done') not in ('False', 'false', 0.0) \
-            and seen.progress_t > seen.trajectory_t
+        done = p.get('done') in (True, 1.0, 'True', 'true')
+        started = float(p.get('trajectories', 1)) >= 1   # the twin counts trajectories taken
+        return done and started and seen.progress_t > seen.trajectory_t
 
     budget_s = args.execute_timeout_s or max(120.0, 3.0 * duration_s + 60.0)
     if not _spin_until(w, finished, budget_s, procs, on_tick=tick):

@@ -40,7 +40,7 @@ from betty_sim import kernel_timing
 from betty_sim import pid as firmware_pid
 from betty_sim.twin import Twin
 
-TIMER_PERIOD_S = 0.005         # the simulation timer
+TIMER_PERIOD_S = 0.02          # the simulation timer (50 Hz: one joint-state chunk)
 SLICE_WALL_S = 0.04            # most wall time one timer callback simulates (rtf 0)
 WALL_PUBLISH_MAX_HZ = 100.0    # /joint_states and /clock at most this often in wall time
 DIAG_PERIOD_S = 0.5            # /diagnostics in wall time (and at once on events)

@@ -220,8 +220,6 @@ class Twin:
         """progress 0..1, done, state, sim_time_s, eta_s of the last trajectory."""
         t = self.time_s
         state = self.traj_state
-        if state == 'settling' and t >= self._settle_until_s:
-            self.traj_state = state = 'done'
         if state == 'running':
             d = self._traj_duration_s
             el = min(max(t - self.traj_start_s, 0.0), d)
@@ -265,6 +263,8 @@ class Twin:
                 np.maximum(peak, np.abs(force[act]), out=peak)
             self.setpoint = np.array(sp[-1])
             done += k
+        if self.traj_state == 'settling' and d.time >= self._settle_until_s:
+            self.traj_state = 'done'
 
     def _sample_contacts(self) -> None:
         d = self.data

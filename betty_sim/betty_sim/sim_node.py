@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import pathlib
+import signal
 import time
 
 import cv2
@@ -405,6 +406,9 @@ def main(args=None):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        # a second SIGINT (Ctrl-C twice, or a supervisor that signals again) must not
+        # interrupt the clean-up and turn a clean exit into a traceback
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -202,3 +202,27 @@ def test_exits_0_within_5_s_of_sigint():
         pytest.fail(f'no exit within 10 s of SIGINT: {out + rest}')
     assert proc.returncode == 0, out + rest
     assert time.monotonic() - t0 < 5.0
+
+
+def test_a_second_sigint_during_clean_up_still_exits_0():
+    proc = subprocess.Popen([sys.executable, '-m', 'betty_sim.sim_node'],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=dict(os.environ))
+    out = ''
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and 'twin ready' not in out:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        out += line
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.05)
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        rest, _ = proc.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        rest, _ = proc.communicate()
+    assert proc.returncode == 0, out + rest
+    assert 'Traceback' not in rest

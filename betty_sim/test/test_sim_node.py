@@ -215,6 +215,7 @@ def test_a_second_sigint_during_clean_up_still_exits_0():
         if not line:
             break
         out += line
+    time.sleep(1.0)                                  # spinning
     proc.send_signal(signal.SIGINT)
     time.sleep(0.05)
     if proc.poll() is None:

@@ -167,6 +167,14 @@ class RobotModel:
         return np.array([q[index[n]] for n in self.arm_joint_names(arm)])
 
     # -- the drawing area (paper eq. 14-15) ------------------------------------------------
+    def sheet_origin_m(self) -> np.ndarray:
+        """(3,) frame torso [m] of the sheet's origin: image pixel (0, 0) of eq. 14-15 on the
+        board top, i.e. the right shoulder + (x'_start, board top, -z'_end)."""
+        a = self.drawing_area
+        shoulder = self.shoulder_offset_m('right')
+        return np.array([shoulder[0] + a.x_start_m, self.board.top_y_m,
+                         shoulder[2] - a.z_end_m])
+
     def image_to_sheet_m(self, col_px, row_px, width_px, height_px, lift_m=0.0) -> np.ndarray:
         """Image pixel -> point on the sheet, frame torso (paper eq. 14-15).
 
@@ -177,11 +185,11 @@ class RobotModel:
         """
         a = self.drawing_area
         col, row = np.broadcast_arrays(np.asarray(col_px, float), np.asarray(row_px, float))
-        shoulder = self.shoulder_offset_m('right')
+        origin = self.sheet_origin_m()
         out = np.empty(col.shape + (3,))
-        out[..., 0] = shoulder[0] + col * a.width_m / width_px + a.x_start_m
-        out[..., 1] = self.board.top_y_m + lift_m
-        out[..., 2] = shoulder[2] + row * a.height_m / height_px - a.z_end_m
+        out[..., 0] = origin[0] + col * a.width_m / width_px
+        out[..., 1] = origin[1] + lift_m
+        out[..., 2] = origin[2] + row * a.height_m / height_px
         return out
 
     def drawing_area_corners_m(self, lift_m=0.0) -> np.ndarray:

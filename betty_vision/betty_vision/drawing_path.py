@@ -18,10 +18,7 @@ import numpy as np
 
 def sheet_origin_m(model) -> np.ndarray:
     """(3,) torso position of sheet (u, v) = (0, 0) on the board top."""
-    area = model.drawing_area
-    shoulder = model.shoulder_offset_m('right')
-    return np.array([shoulder[0] + area.x_start_m, model.board.top_y_m,
-                     shoulder[2] - area.z_end_m])
+    return model.sheet_origin_m()
 
 
 def sheet_to_torso(points_mm, model, lifted: bool = False) -> np.ndarray:

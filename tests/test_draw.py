@@ -3,9 +3,12 @@
 Each run starts the real nodes as processes (vision, planner, ik, sim) and draws in MuJoCo.
 """
 import json
+import os
 import pathlib
+import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -80,3 +83,23 @@ def test_bad_arguments_exit_2(tmp_path):
     assert betty_draw('--no-such-flag').returncode == 2
     result = betty_draw('--robot', '--out', tmp_path)
     assert result.returncode == 2 and '--port' in result.stderr
+
+
+def test_ctrl_c_stops_every_node(tmp_path):
+    proc = subprocess.Popen([str(BETTY), 'draw', '--out', str(tmp_path)],
+                            stderr=subprocess.PIPE, text=True)
+    # interrupt once the nodes are up (their logs exist), as a user pressing Ctrl-C would
+    deadline = time.monotonic() + 60
+    while len(list((tmp_path / 'logs').glob('*.log'))) < 4 and time.monotonic() < deadline:
+        time.sleep(0.2)
+    time.sleep(2.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    report = json.loads((tmp_path / 'report.json').read_text())
+    assert proc.returncode == report['exit']['code'] == 130, err[-2000:]
+    assert set(report['node_exit_codes']) == {'face_edge_node', 'path_planner_node', 'ik_node',
+                                              'sim_node'}
+    assert all(code == 0 for code in report['node_exit_codes'].values()), report
+    for pid in report['node_pids'].values():
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)

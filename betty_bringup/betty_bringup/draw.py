@@ -18,6 +18,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Path
 import numpy as np
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
@@ -223,14 +224,15 @@ def run(args) -> int:
         reason = rep.EXIT_REASONS[code]
     except StageFailed as exc:
         code, reason = exc.code, str(exc)
-    except KeyboardInterrupt:
-        code, reason = 130, 'interrupted'
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code, reason = rep.EXIT_INTERRUPTED, rep.EXIT_REASONS[rep.EXIT_INTERRUPTED]
     finally:
         progress.done()
         watcher.destroy_node()
         rclpy.try_shutdown()
         exit_codes = graph.stop_all(procs)
         report['node_exit_codes'] = exit_codes
+        report['node_pids'] = {p.name: p.process.pid for p in procs}
         report['stage_wall_s'] = timings
         report['exit'] = {'code': code, 'reason': reason}
         rep.write_report(out / 'report.json', report)

@@ -15,6 +15,7 @@ EXIT_BAD_ARGUMENTS = 2
 EXIT_NO_FACE = 3
 EXIT_LINK_FAILURE = 4
 EXIT_FAILED = 1           # anything else: a node died or a stage timed out
+EXIT_INTERRUPTED = 130    # Ctrl-C (128 + SIGINT, the shell's convention)
 
 EXIT_REASONS = {
     EXIT_DRAWN: 'drawn',
@@ -22,6 +23,7 @@ EXIT_REASONS = {
     EXIT_NO_FACE: 'no face found (nothing drawn)',
     EXIT_LINK_FAILURE: 'robot link failure',
     EXIT_FAILED: 'failed',
+    EXIT_INTERRUPTED: 'interrupted (Ctrl-C): every node stopped',
 }
 
 

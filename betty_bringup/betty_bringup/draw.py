@@ -51,6 +51,7 @@ class Observed:
     rejected: str | None = None
     progress: dict = dataclasses.field(default_factory=dict)
     progress_t: float | None = None
+    hardware_time_s: list = dataclasses.field(default_factory=list)  # (state, sim/robot s)
     link: dict = dataclasses.field(default_factory=dict)
     kernel: dict = dataclasses.field(default_factory=dict)
     collisions: list = dataclasses.field(default_factory=list)
@@ -113,6 +114,9 @@ class DrawWatcher(Node):
             elif name.endswith('/trajectory') and name.startswith(self.hardware):
                 self.seen.progress = values
                 self.seen.progress_t = time.monotonic()
+                if self.seen.trajectory is not None and 'sim_time_s' in values:
+                    self.seen.hardware_time_s.append((values.get('state'),
+                                                      values['sim_time_s']))
             elif name.startswith(self.hardware) and 'kernel' in name:
                 self.seen.kernel = values
             elif name.startswith(self.hardware) and 'link' in name:
@@ -381,7 +385,10 @@ def _fill_report(report, seen, out, duration_s, args):
                       'pen_down_mm': summary.get('pen_down_mm'),
                       'pen_up_mm': summary.get('pen_up_mm'),
                       'poses': len(points)}
-    report['robot_drawing_time_s'] = duration_s
+    report['robot_drawing_time_s'] = duration_s          # the trajectory's own length
+    running = [t for state, t in seen.hardware_time_s if state == 'running']
+    if running:   # what the twin took, settling included (simulated seconds)
+        report['simulated_execution_s'] = seen.hardware_time_s[-1][1] - running[0]
     px_per_mm = args.px_per_mm
     area = model.drawing_area
     sheet_mm = (1000.0 * area.width_m, 1000.0 * area.height_m)

@@ -43,7 +43,6 @@ from betty_sim.twin import Twin
 
 TIMER_PERIOD_S = 0.02          # the simulation timer (50 Hz: one joint-state chunk)
 SLICE_WALL_S = 0.04            # most wall time one timer callback simulates (rtf 0)
-WALL_PUBLISH_MAX_HZ = 100.0    # /joint_states and /clock at most this often in wall time
 DIAG_PERIOD_S = 0.5            # /diagnostics in wall time (and at once on events)
 SHEET_PERIOD_S = 1.0           # /betty/sheet_image when the ink changed
 NS_PER_S = 1_000_000_000
@@ -89,6 +88,9 @@ class SimNode(Node):
             description='1.0 = wall clock; 0 = as fast as possible while a trajectory runs'))
         self.declare_parameter('joint_state_rate_hz', 50.0, ParameterDescriptor(
             description='/joint_states and /clock rate in sim time [Hz]'))
+        self.declare_parameter('joint_state_wall_max_hz', 0.0, ParameterDescriptor(
+            description='at real_time_factor 0: /joint_states at most this often in wall '
+                        'time (0 = every sample, as the bridge publishes every report)'))
         self.declare_parameter('output_dir', '.', ParameterDescriptor(
             description='folder ~/save writes drawing.png, render.png, head_camera.png to'))
         self.declare_parameter('render_width', 800)
@@ -164,6 +166,10 @@ class SimNode(Node):
                 if not (math.isfinite(p.value) and p.value > 0):
                     return SetParametersResult(successful=False,
                                                reason=f'{p.name} must be > 0, got {p.value!r}')
+            elif p.name == 'joint_state_wall_max_hz':
+                if not (math.isfinite(p.value) and p.value >= 0):
+                    return SetParametersResult(successful=False,
+                                               reason=f'{p.name} must be >= 0, got {p.value!r}')
             elif p.name in ('render_width', 'render_height', 'kernel_start_hz'):
                 if p.value <= 0:
                     return SetParametersResult(successful=False,
@@ -292,7 +298,8 @@ class SimNode(Node):
 
     def _after_chunk(self, fast: bool) -> None:
         now = time.monotonic()
-        if not fast or now - self._last_pub_wall >= 1.0 / WALL_PUBLISH_MAX_HZ:
+        cap = float(self.get_parameter('joint_state_wall_max_hz').value)
+        if not fast or cap == 0.0 or now - self._last_pub_wall >= 1.0 / cap:
             self._publish_state()
             self._last_pub_wall = now
         state = self.twin.traj_state

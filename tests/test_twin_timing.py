@@ -1,6 +1,6 @@
 """The twin's kernel timing model against the real firmware on the simavr harness.
 
-The AVR firmware runs on the simulated ATmega128 at fixed ticks of 10, 100 and 1000 Hz (a
+The AVR firmware runs on the simulated ATmega128 at fixed ticks of 10 to 2000 Hz (a
 KERNEL frame on the PC link); the torque-report latency it measures with its own timer is
 compared with the latency betty_sim.kernel_timing predicts at the same ticks, under simavr's
 UART timing (11 bits a byte). No SYNC_WRITE is streamed in either, so both measure the
@@ -19,7 +19,7 @@ from betty_sim import kernel_timing
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import simavr_harness  # noqa: E402
 
-RATES_S = {10: 4.5, 100: 2.0, 1000: 1.0}      # tick [Hz] -> simulated seconds to run
+RATES_S = {10: 4.5, 100: 2.0, 500: 0.8, 1000: 1.0, 2000: 0.6}   # tick [Hz] -> simulated s
 TARGET = 0.20
 
 pytestmark = pytest.mark.skipif(simavr_harness.missing() is not None,

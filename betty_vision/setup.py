@@ -35,6 +35,7 @@ setup(
             'face_edge_node = betty_vision.face_edge_node:main',
             'path_planner_node = betty_vision.path_planner_node:main',
             'image_publisher = betty_vision.image_publisher:main',
+            'head_tracker_node = betty_vision.head_tracker_node:main',
         ],
     },
 )

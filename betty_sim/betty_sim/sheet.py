@@ -35,9 +35,8 @@ class Sheet:
     @classmethod
     def from_robot(cls, robot, px_per_mm: float = 4.0, line_width_mm: float = 0.5):
         a = robot.drawing_area
-        sh = robot.shoulder_offset_m('right')
-        origin = (sh[0] + a.x_start_m, robot.board.top_y_m, sh[2] - a.z_end_m)
-        return cls(origin, a.width_m * 1000.0, a.height_m * 1000.0, px_per_mm, line_width_mm)
+        return cls(robot.sheet_origin_m(), a.width_m * 1000.0, a.height_m * 1000.0, px_per_mm,
+                   line_width_mm)
 
     @property
     def size_px(self) -> tuple:

@@ -91,6 +91,37 @@ class Camera:
 
 
 @dataclasses.dataclass(frozen=True)
+class DrumPad:
+    """One pad of the drum kit (betty.yaml `drum_kit.pads`), frame torso."""
+    name: str
+    center_xz_m: tuple      # (2,) pad centre [x, z]
+    radius_m: float
+    top_y_m: float          # height of the striking surface
+    thickness_m: float
+    instruments: tuple      # Hydrogen instrument names (lower case) that play this pad
+
+    @property
+    def top_center_m(self) -> np.ndarray:
+        """(3,) centre of the striking surface, frame torso."""
+        return np.array([self.center_xz_m[0], self.top_y_m, self.center_xz_m[1]])
+
+
+@dataclasses.dataclass(frozen=True)
+class DrumKit:
+    pads: tuple             # tuple[DrumPad]
+
+    @property
+    def pad_names(self) -> list:
+        return [p.name for p in self.pads]
+
+    def pad(self, name: str) -> DrumPad:
+        for p in self.pads:
+            if p.name == name:
+                return p
+        raise KeyError(f'no drum pad {name!r}; known: {self.pad_names}')
+
+
+@dataclasses.dataclass(frozen=True)
 class Dynamixel:
     position_units: int
     position_range_rad: float
@@ -225,6 +256,11 @@ class RobotModel:
     def max_speeds_rad_s(self, names=None) -> np.ndarray:
         names = self.joint_names if names is None else names
         return np.array([self.joint(n).model.max_speed_rad_s for n in names])
+
+    # -- the drum kit (optional section) ---------------------------------------------------
+    def drum_kit(self) -> DrumKit:
+        """The `drum_kit` section, validated; ModelError naming the key if bad or missing."""
+        return parse_drum_kit(self.raw)
 
 
 def _check_arm(arm):
@@ -414,6 +450,43 @@ def parse(raw: dict, path: pathlib.Path = DEFAULT_PATH) -> RobotModel:
     return RobotModel(path=pathlib.Path(path), dh=dh, servo_models=servo_models,
                       dynamixel=dynamixel, joints=tuple(joints), poses=poses, body=body,
                       board=board, drawing_area=area, camera=camera, raw=raw, **geometry)
+
+
+def parse_drum_kit(raw: dict) -> DrumKit:
+    """Validate betty.yaml's `drum_kit` section -> DrumKit; ModelError naming the key."""
+    kit = _get(raw, 'drum_kit', 'betty')
+    pads = _get(kit, 'pads', 'drum_kit')
+    if not isinstance(pads, list) or not pads:
+        raise ModelError('drum_kit.pads: expected a non-empty list of pads')
+    out = []
+    for i, node in enumerate(pads):
+        p = f'drum_kit.pads[{i}]'
+        name = _str(node, 'name', p)
+        p = f'drum_kit.pads[{i}]({name})'
+        instruments = _get(node, 'instruments', p)
+        if not isinstance(instruments, list) or not all(isinstance(v, str) for v in instruments):
+            raise ModelError(f'{p}.instruments: expected a list of names, got {instruments!r}')
+        out.append(DrumPad(name, _vec(node, 'center_xz_m', p, n=2), _pos(node, 'radius_m', p),
+                           _num(node, 'top_y_m', p), _pos(node, 'thickness_m', p),
+                           tuple(v.strip().lower() for v in instruments)))
+    names = [pad.name for pad in out]
+    if len(set(names)) != len(names):
+        raise ModelError(f'drum_kit.pads: duplicate pad names in {names}')
+    owner = {}
+    for pad in out:
+        for inst in pad.instruments:
+            if inst in owner and owner[inst] != pad.name:
+                raise ModelError(f'drum_kit.pads({pad.name}).instruments: {inst!r} already '
+                                 f'plays pad {owner[inst]}')
+            owner[inst] = pad.name
+    for a in range(len(out)):
+        for b in range(a + 1, len(out)):
+            pa, pb = out[a], out[b]
+            gap = math.dist(pa.center_xz_m, pb.center_xz_m) - pa.radius_m - pb.radius_m
+            if gap < -0.5 * min(pa.radius_m, pb.radius_m):
+                raise ModelError(f'drum_kit.pads: {pa.name} and {pb.name} overlap by '
+                                 f'{-gap:.3f} m (more than half a radius) seen from above')
+    return DrumKit(tuple(out))
 
 
 def load(path=None) -> RobotModel:

@@ -144,3 +144,20 @@ twin:
   pen_tip_radius_m: 0.0005       # the nib's contact sphere; its surface is the DH end point
   ink_tolerance_m: 0.001         # the pen inks when its tip is at most this far above the sheet
   sheet_px_per_mm: 4             # raster of the sheet image
+
+# Drum kit of the drumming demo (paper §4.4: Betty played a Wii drum kit through Hydrogen).
+# Flat round pads lying face up, in a row along x on the body's mid-plane (z = 0): the
+# shoulder-lateral limits let each hand reach only just across z = 0, so the mid-plane is
+# where both arms reach a pad; each arm strikes the half on its own side, coming down onto
+# it at 30-45 deg forearm declination. The stick is the hand itself: the DH end point (the
+# pen tip on the right arm, the end of the forearm on the left) strikes the pad. The pads
+# stand on risers on the table, each further one higher, so no pad shadows another's
+# striking area. All numbers are estimates (the paper gives none).
+#   center_xz_m: pad centre [x, z] in frame torso [m]; radius_m: pad radius [m];
+#   top_y_m: height of the striking surface in frame torso [m]; thickness_m: pad thickness;
+#   instruments: Hydrogen instrument names that play this pad (case-insensitive).
+drum_kit:
+  pads:
+    - {name: kick,  center_xz_m: [0.14, 0.0],  radius_m: 0.045, top_y_m: -0.300, thickness_m: 0.01, instruments: [Kick, Bass Drum, Kick Drum]}
+    - {name: snare, center_xz_m: [0.225, 0.0], radius_m: 0.045, top_y_m: -0.265, thickness_m: 0.01, instruments: [Snare, Snare Rock, Snare Jazz, Stick, Hand Clap]}
+    - {name: hihat, center_xz_m: [0.30, 0.0],  radius_m: 0.045, top_y_m: -0.225, thickness_m: 0.01, instruments: [Hihat, Hi-Hat, Closed HH, Open HH, Pedal HH, Ride, Ride Jazz, Ride Rock, Crash, Crash Jazz]}

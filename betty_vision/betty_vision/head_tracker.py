@@ -150,6 +150,12 @@ class HeadTracker:
         self.seen_s = None              # last face seen (or first frame) [s]
         self.mode = HOME if np.allclose(self.q_rad, self.home_rad) else HOLD
 
+    def set_position(self, q_rad) -> None:
+        """Take the measured head position (2,) [rad] as the command, keeping the clock (before
+        the first command: the loop starts where the head is)."""
+        self.q_rad = np.clip(np.asarray(q_rad, float).reshape(2),
+                             self.limits_rad[:, 0], self.limits_rad[:, 1])
+
     def _limit(self, q):
         clipped = np.clip(q, self.limits_rad[:, 0], self.limits_rad[:, 1])
         return clipped, bool(np.any(clipped != q))

@@ -161,3 +161,20 @@ drum_kit:
     - {name: kick,  center_xz_m: [0.14, 0.0],  radius_m: 0.045, top_y_m: -0.300, thickness_m: 0.01, instruments: [Kick, Bass Drum, Kick Drum]}
     - {name: snare, center_xz_m: [0.225, 0.0], radius_m: 0.045, top_y_m: -0.265, thickness_m: 0.01, instruments: [Snare, Snare Rock, Snare Jazz, Stick, Hand Clap]}
     - {name: hihat, center_xz_m: [0.30, 0.0],  radius_m: 0.045, top_y_m: -0.225, thickness_m: 0.01, instruments: [Hihat, Hi-Hat, Closed HH, Open HH, Pedal HH, Ride, Ride Jazz, Ride Rock, Crash, Crash Jazz]}
+
+# The twin's sitter (visual servoing, paper §4.5): a board with a face photo that stands in
+# front of the head camera and moves on a scripted path (betty_sim/sitter.py). Twin only,
+# added to the scene only when asked (mjcf.scene_xml(sitter=True)). Estimates: a face about
+# 0.55 m from the camera fills ~140 px of the 640x480 frame, well above the detector's 80 px.
+#   center_m: rest position of the photo's centre, frame torso [m] (level with the camera);
+#   photo_size_m: [width along z, height along y] [m]; texture_px: photo texture side [px];
+#   path: centre(t) = center_m + amplitude_m * cos(2 pi t / period_s) per axis [x, y, z]
+#     (period 0 = that axis still): at t = 0 the face is off centre and still, so the head
+#     must first find it (settling), then it moves sideways (z) and up/down (y).
+sitter:
+  center_m: [0.60, 0.16, 0.0]
+  photo_size_m: [0.30, 0.30]
+  texture_px: 256
+  path:
+    amplitude_m: [0.0, 0.05, 0.12]
+    period_s: [0.0, 7.0, 10.0]

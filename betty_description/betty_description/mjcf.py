@@ -50,6 +50,8 @@ SERVO_BOX_M = {'AX-12': (0.032, 0.050, 0.040), 'RX-64': (0.0402, 0.0611, 0.041)}
 
 SHEET_TEXTURE = 'sheet_texture'
 SHEET_GEOM = 'sheet'
+SITTER_BODY = 'sitter'
+SITTER_TEXTURE = 'sitter_texture'
 
 
 def _twin(m: RobotModel) -> dict:
@@ -356,10 +358,71 @@ def _look_at(pos, target) -> str:
     return f'pos="{_v(pos)}" xyaxes="{_v(np.round(np.r_[right, up], 6))}"'
 
 
-def scene_xml(m: RobotModel | None = None, robot_file: str = ROBOT_FILE) -> str:
-    """The scene MJCF (``scene.xml``): includes `robot_file` and adds board, sheet, table,
-    floor, light and an overview camera."""
+def sitter_numbers(m: RobotModel | None = None) -> dict:
+    """The validated `sitter` section of betty.yaml (center_m (3,), photo_size_m (2,),
+    texture_px, path amplitude_m (3,) and period_s (3,))."""
     m = m or default()
+    node = m.raw.get('sitter')
+    if not isinstance(node, dict):
+        raise ModelError(f'{m.path}: sitter: missing section (the twin\'s face-photo board)')
+    path = node.get('path') if isinstance(node.get('path'), dict) else {}
+
+    def vec(parent, key, n, where):
+        value = parent.get(key)
+        if not (isinstance(value, list) and len(value) == n and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                for v in value)):
+            raise ModelError(f'{where}.{key}: expected {n} finite numbers, got {value!r}')
+        return [float(v) for v in value]
+
+    out = {'center_m': vec(node, 'center_m', 3, 'sitter'),
+           'photo_size_m': vec(node, 'photo_size_m', 2, 'sitter'),
+           'amplitude_m': vec(path, 'amplitude_m', 3, 'sitter.path'),
+           'period_s': vec(path, 'period_s', 3, 'sitter.path')}
+    px = node.get('texture_px')
+    if isinstance(px, bool) or not isinstance(px, int) or not 16 <= px <= 2048:
+        raise ModelError(f'sitter.texture_px: expected an integer in 16..2048, got {px!r}')
+    out['texture_px'] = px
+    if min(out['photo_size_m']) <= 0 or min(out['period_s']) < 0:
+        raise ModelError('sitter: photo_size_m must be > 0 and period_s >= 0, got '
+                         f"{out['photo_size_m']}, {out['period_s']}")
+    return out
+
+
+def _sitter_xml(m: RobotModel) -> tuple:
+    """(asset lines, worldbody lines) of the sitter: a mocap body holding a photo plane that
+    faces the robot (-x) on a thin board. Texture row 0 is the photo's top (+y), column 0
+    its left as the head camera sees it (-z); the twin paints the photo in."""
+    s = sitter_numbers(m)
+    w, h = 0.5 * np.array(s['photo_size_m'])
+    px = s['texture_px']
+    assets = [
+        f'    <texture name="{SITTER_TEXTURE}" type="2d" builtin="flat" width="{px}" '
+        f'height="{px}" rgb1="0.5 0.5 0.5" rgb2="0.5 0.5 0.5"/>',
+        f'    <material name="sitter_photo" texture="{SITTER_TEXTURE}" texrepeat="1 1" '
+        'texuniform="false" emission="0.5" specular="0"/>',
+        '    <material name="sitter_board" rgba="0.3 0.3 0.32 1"/>',
+    ]
+    body = [
+        f'    <body name="{SITTER_BODY}" mocap="true" pos="{_v(s["center_m"])}">',
+        f'      <geom name="sitter_photo" type="plane" xyaxes="0 0 1 0 1 0" '
+        f'size="{_v((w, h, 0.01))}" material="sitter_photo" contype="0" conaffinity="0" '
+        'group="2"/>',
+        f'      <geom name="sitter_board" type="box" pos="0.006 0 0" '
+        f'size="{_v((0.005, h + 0.01, w + 0.01))}" material="sitter_board" contype="0" '
+        'conaffinity="0" group="2"/>',
+        '    </body>',
+    ]
+    return assets, body
+
+
+def scene_xml(m: RobotModel | None = None, robot_file: str = ROBOT_FILE,
+              sitter: bool = False) -> str:
+    """The scene MJCF (``scene.xml``): includes `robot_file` and adds board, sheet, table,
+    floor, light and an overview camera; with `sitter`, also the sitter's photo board
+    (betty.yaml `sitter`)."""
+    m = m or default()
+    sitter_assets, sitter_body = _sitter_xml(m) if sitter else ([], [])
     b = m.board
     bc = np.array(b.center_m)
     bs = 0.5 * np.array(b.size_m)
@@ -403,6 +466,7 @@ def scene_xml(m: RobotModel | None = None, robot_file: str = ROBOT_FILE) -> str:
         f'height="{h_px}" rgb1="1 1 1" rgb2="1 1 1"/>',
         f'    <material name="sheet" texture="{SHEET_TEXTURE}" texrepeat="1 1" '
         'texuniform="false" emission="0.3"/>',
+        *sitter_assets,
         '  </asset>',
         '  <worldbody>',
         '    <light name="key" pos="0.6 1.2 0.8" dir="-0.4 -1 -0.5" diffuse="0.7 0.7 0.7" '
@@ -424,6 +488,7 @@ def scene_xml(m: RobotModel | None = None, robot_file: str = ROBOT_FILE) -> str:
         # has the orientation of the sheet raster and of the edge image.
         f'    <camera name="sheet_top" pos="{_v((sheet_center[0], top + 0.25, sheet_center[2]))}" '
         f'xyaxes="1 0 0 0 0 -1" fovy="{_f(math.degrees(2 * math.atan(0.6 * (z1 - z0) / 0.25)))}"/>',
+        *sitter_body,
         '  </worldbody>',
         '</mujoco>',
     ]) + '\n'
@@ -434,11 +499,12 @@ def assets(m: RobotModel | None = None) -> dict:
     return {ROBOT_FILE: robot_xml(m).encode()}
 
 
-def load_model(m: RobotModel | None = None):
-    """Compile the scene (robot included) from `m` in memory -> mujoco.MjModel."""
+def load_model(m: RobotModel | None = None, sitter: bool = False):
+    """Compile the scene (robot included; the sitter if asked) from `m` in memory ->
+    mujoco.MjModel."""
     import mujoco
     m = m or default()
-    return mujoco.MjModel.from_xml_string(scene_xml(m), assets(m))
+    return mujoco.MjModel.from_xml_string(scene_xml(m, sitter=sitter), assets(m))
 
 
 def write(out_dir, m: RobotModel | None = None) -> pathlib.Path:

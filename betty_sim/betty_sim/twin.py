@@ -55,13 +55,16 @@ class Twin:
 
     def __init__(self, robot=None, settings: Optional[commands.BridgeSettings] = None,
                  ink: bool = True, contacts: bool = True, sample_period_s: float = 0.0,
-                 kernel=None):
+                 kernel=None, sitter=None):
         self.robot = robot or default()
         self.settings = settings or commands.BridgeSettings()
         self.settings.check()
         twin_cfg = mjcf._twin(self.robot)
-        self.model = mjcf.load_model(self.robot)
+        self.model = mjcf.load_model(self.robot, sitter=sitter is not None)
         self.data = mujoco.MjData(self.model)
+        self.sitter = sitter             # betty_sim.sitter.Sitter: moved at every bridge tick
+        if sitter is not None:
+            sitter.attach(self.model, self.data)
         m = self.model
         names = self.robot.joint_names
         self.n = len(names)
@@ -208,6 +211,8 @@ class Twin:
 
     def _tick(self) -> None:
         """One bridge tick: sample, encode (protocol), firmware clamp -> servo goals."""
+        if self.sitter is not None:
+            self.sitter.apply(self.data, self.time_s)
         self._sample_goal()
         self.servo_goal, self.servo_speed, self.goal_units, self.speed_units = \
             self._encoder.quantise(self.settings.protocol, self.goal_q, self.bridge_speed)

@@ -8,6 +8,8 @@ Thin ROS adapter over betty_sim.twin.Twin (no maths here). Topics (as bridge_nod
   pub /diagnostics             sim/trajectory, sim/collisions, sim/kernel, sim/commands,
                                sim/twin (see betty_sim/README.md)
   pub /betty/sheet_image       sensor_msgs/Image mono8 of the sheet (SensorData QoS)
+  pub /camera/image_raw        sensor_msgs/Image rgb8 of the head camera, stamped with sim
+                               time, at camera_rate_hz of sim time (0 = off, the default)
 Services:
   ~/save   std_srvs/Trigger: write drawing.png, render.png, head_camera.png to output_dir
   ~/reset  std_srvs/Trigger: back to the home keyframe, sheet and counters cleared
@@ -97,9 +99,17 @@ class SimNode(Node):
         self.declare_parameter('render_height', 600)
         self.declare_parameter('kernel_start_hz', 10, ParameterDescriptor(
             description='tick rate the kernel model boots with (the firmware: 10 Hz)'))
+        self.declare_parameter('camera_rate_hz', 0.0, ParameterDescriptor(
+            description='head camera on /camera/image_raw, frames per sim second (0 = off)'))
+        self.declare_parameter('sitter', '', ParameterDescriptor(
+            description="photo on the sitter board in front of the head ('' = no sitter)",
+            read_only=True))
         self.add_on_set_parameters_callback(self._check_params)
 
-        self.twin = Twin(settings=self._bridge_settings(), kernel=self._make_kernel())
+        self.twin = Twin(settings=self._bridge_settings(), kernel=self._make_kernel(),
+                         sitter=self._make_sitter())
+        self._camera = None             # camera_stream.HeadCameraStream, made on first use
+        self.camera_pub = None
         self.add_post_set_parameters_callback(self._apply_params)
 
         self.joint_pub = self.create_publisher(JointState, '/joint_states', 10)
@@ -137,6 +147,13 @@ class SimNode(Node):
     def _rtf(self) -> float:
         return float(self.get_parameter('real_time_factor').value)
 
+    def _make_sitter(self):
+        photo = str(self.get_parameter('sitter').value)
+        if not photo:
+            return None
+        from betty_sim.sitter import Sitter
+        return Sitter.from_file(photo)       # ValueError naming the file if unreadable
+
     def _make_kernel(self):
         s = self._bridge_settings()
         params = kernel_timing.KernelParams(
@@ -162,6 +179,11 @@ class SimNode(Node):
                     return SetParametersResult(
                         successful=False,
                         reason=f'real_time_factor must be a float >= 0, got {p.value!r}')
+            elif p.name == 'camera_rate_hz':
+                if not (isinstance(p.value, float) and math.isfinite(p.value) and p.value >= 0):
+                    return SetParametersResult(
+                        successful=False,
+                        reason=f'camera_rate_hz must be a float >= 0, got {p.value!r}')
             elif p.name in ('joint_state_rate_hz',):
                 if not (math.isfinite(p.value) and p.value > 0):
                     return SetParametersResult(successful=False,
@@ -191,6 +213,9 @@ class SimNode(Node):
                     pc_frame_bytes=14 if s.protocol == 'paper8' else 25)
         if 'real_time_factor' in names:
             self._wall0, self._sim0 = time.monotonic(), self.twin.time_s
+        if 'camera_rate_hz' in names and self._camera is not None:
+            self._camera.close()
+            self._camera = None
 
     # -- commands -------------------------------------------------------------------------
     def _on_trajectory(self, msg: JointTrajectory) -> None:
@@ -226,6 +251,8 @@ class SimNode(Node):
 
     def _on_reset(self, request, response):
         self.twin.reset()
+        if self._camera is not None:
+            self._camera.restart()
         self._wall0, self._sim0 = time.monotonic(), self.twin.time_s
         self._last_error = ''
         response.success = True
@@ -296,7 +323,26 @@ class SimNode(Node):
         if now - self._last_sheet_wall >= SHEET_PERIOD_S:
             self._publish_sheet()
 
+    def _publish_camera(self) -> None:
+        rate = float(self.get_parameter('camera_rate_hz').value)
+        if rate <= 0:
+            return
+        if self._camera is None:
+            from betty_sim.camera_stream import HeadCameraStream
+            self._camera = HeadCameraStream(self.twin, rate)
+            self.camera_pub = self.camera_pub or self.create_publisher(
+                Image, '/camera/image_raw', qos_profile_sensor_data)
+        if not self._camera.due():
+            return
+        from betty_sim.camera_stream import image_fields
+        t_s, rgb = self._camera.grab()
+        msg = Image(**image_fields(rgb))
+        msg.header.stamp = _stamp(t_s)
+        msg.header.frame_id = 'head_camera'
+        self.camera_pub.publish(msg)
+
     def _after_chunk(self, fast: bool) -> None:
+        self._publish_camera()
         now = time.monotonic()
         cap = float(self.get_parameter('joint_state_wall_max_hz').value)
         if not fast or cap == 0.0 or now - self._last_pub_wall >= 1.0 / cap:

@@ -416,11 +416,42 @@ def _sitter_xml(m: RobotModel) -> tuple:
     return assets, body
 
 
+DRUM_PAD_PREFIX = 'pad_'
+_PAD_RGBA = ('0.75 0.15 0.15 1', '0.15 0.35 0.8 1', '0.85 0.7 0.1 1', '0.15 0.6 0.25 1')
+
+
+def drum_pad_geom(pad_name: str) -> str:
+    """Name of the contact geom of a drum pad in the drum scene."""
+    return DRUM_PAD_PREFIX + pad_name
+
+
+def _drums_xml(m: RobotModel, table_top_y: float) -> tuple:
+    """(asset lines, worldbody lines) of the drum kit (betty.yaml `drum_kit`): each pad a
+    flat contact cylinder, face up, its top at top_y_m, on a visual riser from the table."""
+    kit = m.drum_kit()
+    assets, body = [], []
+    for i, pad in enumerate(kit.pads):
+        x, z = pad.center_xz_m
+        half = 0.5 * pad.thickness_m
+        assets.append(f'    <material name="pad_{pad.name}" rgba="{_PAD_RGBA[i % 4]}"/>')
+        body.append(f'    <geom name="{drum_pad_geom(pad.name)}" type="cylinder" '
+                    f'pos="{_v((x, pad.top_y_m - half, z))}" zaxis="0 1 0" '
+                    f'size="{_v((pad.radius_m, half))}" material="pad_{pad.name}" '
+                    'contype="1" conaffinity="1"/>')
+        riser = 0.5 * (pad.top_y_m - pad.thickness_m - table_top_y)
+        if riser > 1e-4:
+            body.append(f'    <geom name="{pad.name}_riser" type="cylinder" '
+                        f'pos="{_v((x, table_top_y + riser, z))}" zaxis="0 1 0" '
+                        f'size="{_v((0.6 * pad.radius_m, riser))}" material="servo" '
+                        'contype="0" conaffinity="0" group="2"/>')
+    return assets, body
+
+
 def scene_xml(m: RobotModel | None = None, robot_file: str = ROBOT_FILE,
-              sitter: bool = False) -> str:
+              sitter: bool = False, drums: bool = False) -> str:
     """The scene MJCF (``scene.xml``): includes `robot_file` and adds board, sheet, table,
     floor, light and an overview camera; with `sitter`, also the sitter's photo board
-    (betty.yaml `sitter`)."""
+    (betty.yaml `sitter`); with `drums`, also the drum pads (betty.yaml `drum_kit`)."""
     m = m or default()
     sitter_assets, sitter_body = _sitter_xml(m) if sitter else ([], [])
     b = m.board
@@ -435,6 +466,7 @@ def scene_xml(m: RobotModel | None = None, robot_file: str = ROBOT_FILE,
     table_half = np.array([0.5 * (tx1 - tx0), 0.015, tz1])
     table_center = np.array([0.5 * (tx0 + tx1), table_top - table_half[1], 0.0])
     floor_y = -0.95
+    drum_assets, drum_body = _drums_xml(m, table_top) if drums else ([], [])
     x0, x1, z0, z1 = drawing_area_torso_m(m)
     w_px, h_px = sheet_size_px(m)
     # The sheet: a visual plane over the drawing area, 0.2 mm above the board top, facing up
@@ -467,6 +499,7 @@ def scene_xml(m: RobotModel | None = None, robot_file: str = ROBOT_FILE,
         f'    <material name="sheet" texture="{SHEET_TEXTURE}" texrepeat="1 1" '
         'texuniform="false" emission="0.3"/>',
         *sitter_assets,
+        *drum_assets,
         '  </asset>',
         '  <worldbody>',
         '    <light name="key" pos="0.6 1.2 0.8" dir="-0.4 -1 -0.5" diffuse="0.7 0.7 0.7" '
@@ -489,6 +522,7 @@ def scene_xml(m: RobotModel | None = None, robot_file: str = ROBOT_FILE,
         f'    <camera name="sheet_top" pos="{_v((sheet_center[0], top + 0.25, sheet_center[2]))}" '
         f'xyaxes="1 0 0 0 0 -1" fovy="{_f(math.degrees(2 * math.atan(0.6 * (z1 - z0) / 0.25)))}"/>',
         *sitter_body,
+        *drum_body,
         '  </worldbody>',
         '</mujoco>',
     ]) + '\n'
@@ -499,12 +533,12 @@ def assets(m: RobotModel | None = None) -> dict:
     return {ROBOT_FILE: robot_xml(m).encode()}
 
 
-def load_model(m: RobotModel | None = None, sitter: bool = False):
-    """Compile the scene (robot included; the sitter if asked) from `m` in memory ->
-    mujoco.MjModel."""
+def load_model(m: RobotModel | None = None, sitter: bool = False, drums: bool = False):
+    """Compile the scene (robot included; the sitter, the drum pads if asked) from `m` in
+    memory -> mujoco.MjModel."""
     import mujoco
     m = m or default()
-    return mujoco.MjModel.from_xml_string(scene_xml(m, sitter=sitter), assets(m))
+    return mujoco.MjModel.from_xml_string(scene_xml(m, sitter=sitter, drums=drums), assets(m))
 
 
 def write(out_dir, m: RobotModel | None = None) -> pathlib.Path:

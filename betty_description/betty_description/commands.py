@@ -1,0 +1,413 @@
+"""What every command must satisfy before a servo sees it, and how it reaches the servo.
+
+Pure: numpy only (no rclpy). The one implementation of the command path for both ends of
+it: betty_bridge (bridge_node -> serial link -> firmware -> servos, betty_bridge.trajectory
+re-exports the checks) and betty_sim (the twin, which stands in for all of those: its
+betty_sim.commands adapts these functions to its BridgeSettings). A command takes the same
+path through either, so the twin moves as the robot would.
+
+1. Checking. Unknown or repeated joint names, sizes that do not match, non-finite numbers and
+   times that do not increase reject the message whole under either policy: they have no
+   nearest valid value. Out-of-limit positions, velocities above a joint's max speed and
+   trajectory segments faster than a servo can go follow the `on_invalid` policy:
+
+     reject  the whole message is refused (InvalidCommand lists every problem, naming the
+             joint and the value); nothing of it is applied.
+     clamp   positions are clamped to the limit, velocities capped at the max speed, and
+             too-fast segments slowed down (their duration stretched until every joint is
+             within its max speed; later points shifted). Each fix is reported.
+
+   Joints a message does not name hold their current goal. A trajectory starts at the
+   current goals at time 0 and reaches its point 0 at point 0's time_from_start; a point 0
+   at time 0 may lie at most `jump_tolerance_rad` from the goals (under `clamp` a larger
+   jump becomes a segment slowed to the max speed).
+2. Sampling (`Trajectory.sample`): linear between points, cubic Hermite when every point
+   gives velocities; held before the start and after the end.
+3. Moving Speed (`moving_speed_rad_s`, `trajectory_speed_rad_s`): one speed for all ten
+   servos. A fixed speed > 0 overrides; else, following a trajectory, the fastest joint
+   velocity needed now x a margin, at least a minimum; for a direct command its largest
+   |velocity|, else a default. Always within (0, the slowest servo's max speed].
+4. Quantisation (`Encoder.quantise`): goal [rad] -> clamp to the joint limits -> Dynamixel
+   position (rounded to nearest, 0..1023); speed -> Moving Speed units (rounded up, never 0
+   for a speed > 0). `paper8` (the 14-byte frame) carries value / 4 rounded half up and
+   clamped to 0..0xFE, as betty_bridge.protocol encodes it, so positions move in steps of 4
+   units and so does the speed (never 0); `full10` carries the servo's own 0.29 deg unit.
+   Then the firmware's clamp to the compiled-in joint limits, and back to radians.
+
+Where the bridge's and the twin's former copies differed, this module does:
+* Arguments, not a settings object: `on_invalid`, `jump_tolerance_rad`,
+  `default_speed_rad_s` (the bridge's signatures); each side keeps its own parameter set.
+* Results are `Checked(value, fixes)`, a named tuple: `.value` / `.fixes` (the bridge's
+  use) and `traj, fixes = ...` (the twin's) both work.
+* `Trajectory.joint_indices`, the joints the message named (the bridge's settle check uses
+  it), is kept; it defaults to () so a Trajectory can be built from three arrays.
+* Segment retiming is the twin's vectorised form (the same durations and messages as the
+  bridge's loop). A trajectory that names no joints is accepted as a wait (the loop raised
+  a bare ValueError from a maximum over no joints).
+* `paper8` rounds value / 4 half up, as the bridge's encoder does (the twin rounded half to
+  even: a goal of 650 units reached the twin's servos as 648 and the robot's as 652).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import NamedTuple
+from typing import Optional
+from typing import Sequence
+
+import numpy as np
+
+POLICIES = ('reject', 'clamp')
+PROTOCOLS = ('paper8', 'full10')
+SPEED_SLACK = 1.01        # a segment may be 1 % over max speed (rounding of times and angles)
+MIN_SPEED_RAD_S = 1e-6    # the slowest Moving Speed asked for (it encodes as one unit)
+POSITION_MAX = 1023       # Goal Position and Moving Speed register range
+SPEED_MAX = 1023
+PAPER8_BYTE_MAX = 0xFE    # 0xFF only ever starts a frame
+
+
+class InvalidCommand(ValueError):
+    """A command that breaks a rule; `problems` lists each one, naming joint and value."""
+
+    def __init__(self, problems: Sequence[str]):
+        self.problems = list(problems)
+        super().__init__('; '.join(self.problems))
+
+
+class Checked(NamedTuple):
+    """What a check produced: the command to apply and the fixes made under `clamp`."""
+    value: object
+    fixes: list
+
+
+def check_policy(on_invalid: str) -> None:
+    """ValueError unless `on_invalid` is one of POLICIES."""
+    if on_invalid not in POLICIES:
+        raise ValueError(f'on_invalid must be one of {POLICIES}, got {on_invalid!r}')
+
+
+def check_protocol(protocol: str) -> None:
+    """ValueError unless `protocol` is one of PROTOCOLS."""
+    if protocol not in PROTOCOLS:
+        raise ValueError(f'protocol must be one of {PROTOCOLS}, got {protocol!r}')
+
+
+def _fmt(x: float) -> str:
+    return f'{x:.4g}'
+
+
+def _joint_indices(model, names: Sequence[str], problems: list) -> list:
+    known = model.joint_names
+    idx = []
+    seen = set()
+    for name in names:
+        if name not in known:
+            problems.append(f'unknown joint {name!r} (known: {", ".join(known)})')
+        elif name in seen:
+            problems.append(f'joint {name} given twice')
+        else:
+            idx.append(known.index(name))
+        seen.add(name)
+    return idx
+
+
+def _limit_positions(model, idx, q, where: str, problems: list, fixes: list,
+                     clamp: bool) -> np.ndarray:
+    """Check q (len(idx),) against the limits; clamp or record a problem per joint."""
+    q = np.array(q, dtype=float)
+    lim = model.limits_rad()
+    for k, j in enumerate(idx):
+        name = model.joint_names[j]
+        lo, hi = lim[j]
+        if not math.isfinite(q[k]):
+            problems.append(f'joint {name}: position {q[k]!r}{where} is not finite')
+        elif q[k] < lo or q[k] > hi:
+            side = f'below min {_fmt(lo)}' if q[k] < lo else f'above max {_fmt(hi)}'
+            msg = f'joint {name}: position {_fmt(q[k])} rad{where} {side} rad'
+            if clamp:
+                q[k] = min(max(q[k], lo), hi)
+                fixes.append(f'{msg}, clamped to {_fmt(q[k])}')
+            else:
+                problems.append(msg)
+    return q
+
+
+# -- checking -------------------------------------------------------------------------------
+def check_joint_command(model, names, positions, velocities, held_q, on_invalid: str = 'reject',
+                        default_speed_rad_s: float = 1.0) -> Checked:
+    """A direct command (sensor_msgs/JointState fields) -> Checked(((10,) q, speed), fixes).
+
+    Joints not named keep `held_q`. The speed [rad/s] is the largest |velocity| given
+    (non-zero), else `default_speed_rad_s`; a velocity above the joint's max speed is too
+    fast. InvalidCommand if refused.
+    """
+    check_policy(on_invalid)
+    clamp = on_invalid == 'clamp'
+    problems, fixes = [], []
+    names = list(names)
+    positions = list(positions)
+    velocities = list(velocities)
+    if not names:
+        problems.append('no joint names')
+    if len(positions) != len(names):
+        problems.append(f'{len(names)} names but {len(positions)} positions')
+    if velocities and len(velocities) != len(names):
+        problems.append(f'{len(names)} names but {len(velocities)} velocities '
+                        '(give none or one per joint)')
+    idx = _joint_indices(model, names, problems)
+    if problems:
+        raise InvalidCommand(problems)
+    q = _limit_positions(model, idx, positions, '', problems, fixes, clamp)
+    speed = 0.0
+    vmax = model.max_speeds_rad_s()
+    for k, v in enumerate(velocities):
+        name = model.joint_names[idx[k]]
+        if not math.isfinite(v):
+            problems.append(f'joint {name}: velocity {v!r} is not finite')
+            continue
+        v = abs(v)
+        if v > vmax[idx[k]]:
+            msg = (f'joint {name}: velocity {_fmt(v)} rad/s above its max speed '
+                   f'{_fmt(vmax[idx[k]])} rad/s')
+            if clamp:
+                v = vmax[idx[k]]
+                fixes.append(f'{msg}, capped')
+            else:
+                problems.append(msg)
+        speed = max(speed, v)
+    if problems:
+        raise InvalidCommand(problems)
+    full = np.array(held_q, dtype=float)
+    full[idx] = q
+    return Checked((full, speed if speed > 0 else float(default_speed_rad_s)), fixes)
+
+
+@dataclasses.dataclass
+class Trajectory:
+    """A checked trajectory over all ten joints, time 0 = its start.
+
+    times_s (k,) strictly increasing from 0; q_rad (k, 10) (joints the message did not name
+    hold their start value); qd_rad_s (k, 10) or None: cubic Hermite with velocities,
+    linear interpolation without; joint_indices: the joints the message named.
+    """
+    times_s: np.ndarray
+    q_rad: np.ndarray
+    qd_rad_s: Optional[np.ndarray]
+    joint_indices: tuple = ()
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.times_s[-1])
+
+    def sample(self, t_s: float):
+        """(10,) position [rad] and (10,) velocity [rad/s] at t_s (held outside the span)."""
+        t = self.times_s
+        n = self.q_rad.shape[1]
+        if t_s <= t[0] or len(t) == 1:
+            return self.q_rad[0].copy(), np.zeros(n)
+        if t_s >= t[-1]:
+            return self.q_rad[-1].copy(), np.zeros(n)
+        k = int(np.searchsorted(t, t_s, side='right')) - 1
+        h = t[k + 1] - t[k]
+        s = (t_s - t[k]) / h
+        q0, q1 = self.q_rad[k], self.q_rad[k + 1]
+        if self.qd_rad_s is None:
+            return q0 + s * (q1 - q0), (q1 - q0) / h
+        v0, v1 = self.qd_rad_s[k] * h, self.qd_rad_s[k + 1] * h
+        s2, s3 = s * s, s * s * s
+        q = ((2 * s3 - 3 * s2 + 1) * q0 + (s3 - 2 * s2 + s) * v0
+             + (-2 * s3 + 3 * s2) * q1 + (s3 - s2) * v1)
+        dq = ((6 * s2 - 6 * s) * q0 + (3 * s2 - 4 * s + 1) * v0
+              + (-6 * s2 + 6 * s) * q1 + (3 * s2 - 2 * s) * v1) / h
+        return q, dq
+
+
+def _structure(names, times, rows, vel_rows, problems: list) -> None:
+    """The problems no policy can fix: sizes and times."""
+    k = times.size
+    if k == 0:
+        problems.append('no points')
+    if len(rows) != k:
+        problems.append(f'{k} times but {len(rows)} position rows')
+    for i, row in enumerate(rows):
+        if len(row) != len(names):
+            problems.append(f'point {i}: {len(row)} positions for {len(names)} joints')
+    for i, row in enumerate(vel_rows or ()):
+        if len(row) != len(names):
+            problems.append(f'point {i}: {len(row)} velocities for {len(names)} joints '
+                            '(give none or one per joint at every point)')
+    for i, t in enumerate(times):
+        if not math.isfinite(t) or t < 0:
+            problems.append(f'point {i}: time_from_start {t!r} s must be finite and >= 0')
+        elif i and t <= times[i - 1]:
+            problems.append(f'point {i}: time_from_start {_fmt(t)} s does not increase '
+                            f'(point {i - 1} at {_fmt(times[i - 1])} s)')
+
+
+def _check_velocities(names, vel_rows, vmax, problems: list, fixes: list,
+                      clamp: bool) -> np.ndarray:
+    qd = np.array(vel_rows, dtype=float)
+    for i, j in zip(*np.nonzero(~np.isfinite(qd))):
+        problems.append(f'joint {names[j]}: velocity {qd[i, j]!r} at point {i} is not finite')
+    over = np.abs(np.nan_to_num(qd)) > vmax * SPEED_SLACK
+    for i, j in zip(*np.nonzero(over)):
+        msg = (f'joint {names[j]}: velocity {_fmt(qd[i, j])} rad/s at point {i} '
+               f'above its max speed {_fmt(vmax[j])} rad/s')
+        if clamp:
+            qd[i, j] = math.copysign(vmax[j], qd[i, j])
+            fixes.append(f'{msg}, capped')
+        else:
+            problems.append(msg)
+    return qd
+
+
+def _retime(names, all_t, all_q, vmax, problems: list, fixes: list, clamp: bool):
+    """Segment durations within the max speeds -> (new times, retimed?)."""
+    dt = np.diff(all_t)
+    dq = np.abs(np.diff(all_q, axis=0))
+    need = np.max(dq / vmax, axis=1) if len(names) else np.zeros_like(dt)
+    slow = need > dt * SPEED_SLACK
+    for s in np.nonzero(slow)[0]:
+        j = int(np.argmax(dq[s] / vmax))
+        speed = f'{_fmt(dq[s, j] / dt[s])} rad/s' if dt[s] > 0 else 'a jump'
+        msg = (f'joint {names[j]}: {speed} needed to reach point {s} '
+               f'(max speed {_fmt(vmax[j])} rad/s)')
+        if clamp:
+            fixes.append(f'{msg}, segment slowed from {_fmt(dt[s])} s to {_fmt(need[s])} s')
+        else:
+            problems.append(msg)
+    dt = np.where(slow, need, dt)
+    return np.concatenate([[all_t[0]], all_t[0] + np.cumsum(dt)]), bool(slow.any())
+
+
+def check_trajectory(model, names, times_s, positions, velocities, start_q,
+                     on_invalid: str = 'reject', jump_tolerance_rad: float = 0.02) -> Checked:
+    """A JointTrajectory's fields -> Checked(Trajectory, fixes); InvalidCommand if refused.
+
+    names (n,); times_s (k,) time_from_start of each point [s]; positions (k, n) [rad];
+    velocities (k, n), or None / empty rows for linear interpolation. start_q (10,) is
+    where the goals stand now: the trajectory starts there at time 0 and reaches point 0 at
+    times_s[0] (a point 0 at time 0 may lie at most `jump_tolerance_rad` away from
+    start_q). Every segment is checked against the joints' max speeds.
+    """
+    check_policy(on_invalid)
+    clamp = on_invalid == 'clamp'
+    problems, fixes = [], []
+    names = list(names)
+    idx = _joint_indices(model, names, problems)
+    times = np.asarray(times_s, dtype=float).reshape(-1)
+    rows = [list(p) for p in positions]
+    vel_rows = None if velocities is None else [list(v) for v in velocities]
+    if vel_rows is not None and all(len(v) == 0 for v in vel_rows):
+        vel_rows = None
+    _structure(names, times, rows, vel_rows, problems)
+    if problems:
+        raise InvalidCommand(problems)
+
+    q_named = np.array([_limit_positions(model, idx, row, f' at point {i}', problems, fixes,
+                                         clamp) for i, row in enumerate(rows)])
+    vmax = model.max_speeds_rad_s()[idx]
+    qd_named = None
+    if vel_rows is not None:
+        qd_named = _check_velocities(names, vel_rows, vmax, problems, fixes, clamp)
+    if problems:
+        raise InvalidCommand(problems)
+
+    start = np.asarray(start_q, dtype=float)[idx]
+    all_t = np.concatenate([[0.0], times])
+    all_q = np.vstack([start, q_named])
+    all_qd = None if qd_named is None else np.vstack([np.zeros(len(idx)), qd_named])
+    if times[0] == 0.0:
+        jump = np.abs(q_named[0] - start)
+        if np.all(jump <= jump_tolerance_rad):
+            # point 0 is where the goals stand: it is the start
+            all_t, all_q, all_qd = times, q_named, qd_named
+        else:
+            j = int(np.argmax(jump))
+            msg = (f'joint {names[j]}: point 0 at time 0 lies {_fmt(jump[j])} rad from the '
+                   f'current goal {_fmt(start[j])} rad (a jump; give point 0 time to get '
+                   'there)')
+            if not clamp:
+                raise InvalidCommand([msg])
+            # the segment check below stretches the zero-length first segment
+
+    new_t, retimed = _retime(names, all_t, all_q, vmax, problems, fixes, clamp)
+    if problems:
+        raise InvalidCommand(problems)
+    if retimed and all_qd is not None:
+        all_qd = None      # the given velocities belong to the old timing: go linear
+        fixes.append('velocities dropped after retiming; interpolating linearly')
+
+    full_q = np.tile(np.asarray(start_q, dtype=float), (len(new_t), 1))
+    full_q[:, idx] = all_q
+    full_qd = None
+    if all_qd is not None:
+        full_qd = np.zeros_like(full_q)
+        full_qd[:, idx] = all_qd
+    return Checked(Trajectory(new_t, full_q, full_qd, tuple(idx)), fixes)
+
+
+# -- Moving Speed ---------------------------------------------------------------------------
+def moving_speed_rad_s(speed_rad_s: float, fixed_rad_s: float, cap_rad_s: float) -> float:
+    """The one Moving Speed of a frame [rad/s]: `fixed_rad_s` if > 0, else `speed_rad_s`;
+    at least MIN_SPEED_RAD_S, at most `cap_rad_s` (the slowest servo's max speed)."""
+    v = fixed_rad_s if fixed_rad_s > 0 else speed_rad_s
+    return float(min(max(v, MIN_SPEED_RAD_S), cap_rad_s))
+
+
+def trajectory_speed_rad_s(qd_rad_s, speed_margin: float, min_speed_rad_s: float,
+                           fixed_rad_s: float, cap_rad_s: float) -> float:
+    """The Moving Speed while a trajectory runs [rad/s]: the fastest |joint velocity| of
+    the sample x `speed_margin`, at least `min_speed_rad_s` (see moving_speed_rad_s)."""
+    need = float(np.max(np.abs(qd_rad_s))) * speed_margin
+    return moving_speed_rad_s(max(need, min_speed_rad_s), fixed_rad_s, cap_rad_s)
+
+
+# -- quantisation ---------------------------------------------------------------------------
+def _half_up(x):
+    """Round half up, as the bridge's encoder (and C's (x + 2) / 4) do."""
+    return np.floor(np.asarray(x, dtype=float) + 0.5)
+
+
+class Encoder:
+    """The protocol's encoding and the firmware's clamp for one robot (arrays precomputed)."""
+
+    def __init__(self, model):
+        js = model.joints
+        self.direction = np.array([j.direction for j in js], dtype=float)
+        self.offset_rad = np.array([j.zero_offset_rad for j in js])
+        self.unit_rad = model.dynamixel.position_unit_rad
+        self.center = model.dynamixel.center
+        self.speed_unit_rad_s = model.dynamixel.speed_unit_rad_s
+        lim = model.limits_rad()
+        self.lo, self.hi = lim[:, 0].copy(), lim[:, 1].copy()
+
+    def quantise(self, protocol: str, q_goal_rad, speed_rad_s: float):
+        """Goals [rad] and speed [rad/s] as the servos receive them through `protocol`.
+
+        Returns ((10,) goal [rad], Moving Speed [rad/s] (inf = register 0 = no limit),
+        (10,) goal positions [units], Moving Speed [units]). A speed <= 0 is register 0.
+        """
+        check_protocol(protocol)
+        q = np.minimum(np.maximum(np.asarray(q_goal_rad, dtype=float), self.lo), self.hi)
+        pos = self.center + self.direction * (q - self.offset_rad) / self.unit_rad
+        pos = np.clip(np.rint(pos), 0, POSITION_MAX)
+        v = float(speed_rad_s)
+        speed = 0 if v <= 0 else int(min(max(math.ceil(v / self.speed_unit_rad_s - 1e-9), 1),
+                                         SPEED_MAX))
+        if protocol == 'paper8':
+            pos = np.clip(_half_up(pos / 4.0), 0, PAPER8_BYTE_MAX) * 4
+            ss = int(min(max(_half_up(speed / 4.0), 0), PAPER8_BYTE_MAX))
+            if ss == 0 and speed > 0:
+                ss = 1
+            speed = 4 * ss
+        # the firmware clamps goals to the compiled-in joint limits
+        q_applied = self.offset_rad + self.direction * (pos - self.center) * self.unit_rad
+        q_applied = np.minimum(np.maximum(q_applied, self.lo), self.hi)
+        speed_applied = math.inf if speed == 0 else speed * self.speed_unit_rad_s
+        return q_applied, speed_applied, pos.astype(int), speed
+
+
+def quantise(model, protocol: str, q_goal_rad, speed_rad_s: float):
+    """`Encoder(model).quantise(...)`: see there."""
+    return Encoder(model).quantise(protocol, q_goal_rad, speed_rad_s)

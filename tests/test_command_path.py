@@ -1,0 +1,104 @@
+"""The bridge and the twin put the same command on the servos: BridgeCore's SYNC_WRITE
+frames (betty_bridge: units + protocol) carry exactly what the twin's command path
+(betty_sim.commands over betty_description.commands) samples, speeds and quantises."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from betty_bridge import core
+from betty_bridge import protocol
+from betty_bridge import units
+from betty_description import commands as shared
+from betty_description import default
+from betty_sim import commands as twin_path
+
+M = default()
+NAMES = M.joint_names
+ENC = shared.Encoder(M)
+CAP = float(np.min(M.max_speeds_rad_s()))
+
+
+def bridge_frame(proto, q, speed_rad_s):
+    positions = units.goal_positions(M, q)
+    speed = units.speed_units(M, speed_rad_s)
+    return protocol.decode_frame(protocol.encode_sync(proto, positions, speed))
+
+
+@pytest.mark.parametrize('proto', shared.PROTOCOLS)
+def test_every_position_and_speed_encodes_alike(proto):
+    unit = M.dynamixel.speed_unit_rad_s
+    lim = M.limits_rad()
+    lo = np.rint(M.rad_to_position(lim[:, 0]))
+    hi = np.rint(M.rad_to_position(lim[:, 1]))
+    rng = np.random.default_rng(7)
+    speeds = list(np.arange(1, 1024) * unit) + list(rng.uniform(1e-6, 6.0, 200))
+    # every servo unit in each joint's range (including the half steps of paper8), then
+    # random goals in and beyond the limits
+    steps = np.arange(0, int(np.max(np.abs(hi - lo))) + 1)
+    grid = [M.position_to_rad(np.minimum(lo, hi) + np.minimum(s, np.abs(hi - lo)))
+            for s in steps]
+    wide = rng.uniform(lim[:, 0] - 0.5, lim[:, 1] + 0.5, size=(300, 10))
+    for k, q in enumerate(grid + list(wide)):
+        v = speeds[k % len(speeds)]
+        sw = bridge_frame(proto, q, v)
+        _, _, pos, speed = ENC.quantise(proto, q, v)
+        assert list(sw.positions) == list(pos), (proto, q)
+        assert sw.speed == speed, (proto, v)
+
+
+def ready_core(settings):
+    c = core.BridgeCore(M, settings)
+    c.on_connected(0.0)
+    home = units.goal_positions(M, M.pose('home'))
+    c.on_frames([protocol.decode_frame(protocol.encode_torque_report(0, home, (0,) * 10,
+                                                                     2000, 100))], 0.0)
+    assert c.ready
+    return c
+
+
+CASES = [
+    # names, times, positions, velocities, on_invalid
+    (['r_shoulder_frontal', 'r_shoulder_lateral', 'r_elbow'], [0.7, 1.5, 2.0],
+     [[0.3, 0.2, -1.0], [0.5, 0.1, -1.4], [0.4, 0.15, -1.2]], None, 'reject'),
+    (['head_pan', 'r_elbow'], [0.5, 1.2], [[0.6, -1.1], [-0.2, -0.9]],
+     [[0.8, 0.3], [0.0, 0.0]], 'reject'),
+    (['head_pan'], [0.05, 0.6], [[1.2], [-1.0]], None, 'clamp'),     # retimed
+]
+
+
+@pytest.mark.parametrize('proto', shared.PROTOCOLS)
+@pytest.mark.parametrize('case', range(len(CASES)))
+@pytest.mark.parametrize('fixed', [0.0, 2.0])
+def test_a_trajectory_reaches_the_servos_as_the_twin_samples_it(proto, case, fixed):
+    names, times, positions, velocities, policy = CASES[case]
+    c = ready_core(core.Settings(protocol=proto, on_invalid=policy, moving_speed_rad_s=fixed))
+    s = twin_path.BridgeSettings(protocol=proto, on_invalid=policy, moving_speed_rad_s=fixed)
+    start = c.goals_q.copy()
+    assert c.on_trajectory(names, times, positions, velocities, 0.0).accepted
+    traj, _ = twin_path.check_trajectory(M, names, times, positions, velocities, start, s)
+    assert traj.duration_s == pytest.approx(c.trajectory.duration_s)
+    for t in np.arange(0.0, traj.duration_s + 0.1, 0.02):
+        sw = protocol.decode_frame(c.tick(float(t)))
+        q, qd = traj.sample(float(t))
+        _, _, pos, speed = ENC.quantise(proto, q, twin_path.bridge_speed_rad_s(qd, s, CAP))
+        assert list(sw.positions) == list(pos), t
+        assert sw.speed == speed, t
+
+
+@pytest.mark.parametrize('fixed', [0.0, 2.0])
+def test_a_joint_command_reaches_the_servos_as_the_twin_takes_it(fixed):
+    settings = core.Settings(command_speed_rad_s=0.7, moving_speed_rad_s=fixed)
+    c = ready_core(settings)
+    s = dataclasses.replace(twin_path.BridgeSettings(), command_speed_rad_s=0.7,
+                            moving_speed_rad_s=fixed)
+    for names, q, v in [(['head_pan', 'r_elbow'], [0.4, -1.0], []),
+                        (['r_elbow'], [-0.8], [1.3]),
+                        (['head_tilt'], [0.1], [0.05])]:
+        held = c.goals_q.copy()
+        assert c.on_joint_command(names, q, v, 1.0).accepted
+        sw = protocol.decode_frame(c.build_frame())
+        (goal, speed), _ = twin_path.check_joint_command(M, names, q, v, held, s)
+        v_twin = shared.moving_speed_rad_s(speed, s.moving_speed_rad_s, CAP)
+        _, _, pos, speed_units = ENC.quantise('full10', goal, v_twin)
+        assert list(sw.positions) == list(pos) and sw.speed == speed_units

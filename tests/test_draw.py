@@ -103,3 +103,12 @@ def test_ctrl_c_stops_every_node(tmp_path):
     for pid in report['node_pids'].values():
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
+
+
+def test_robot_link_failure_exits_4(tmp_path):
+    result = betty_draw('--robot', '--port', tmp_path / 'no-such-tty', '--link-timeout-s', '2',
+                        '--out', tmp_path / 'out')
+    assert result.returncode == 4, result.stderr[-2000:]
+    assert 'link' in result.stderr
+    report = json.loads((tmp_path / 'out' / 'report.json').read_text())
+    assert report['exit']['code'] == 4 and report['hardware'] == 'bridge'

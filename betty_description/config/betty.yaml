@@ -146,37 +146,21 @@ twin:
   sheet_px_per_mm: 4             # raster of the sheet image
 
 # Drum kit of the drumming demo (paper §4.4: Betty played a Wii drum kit through Hydrogen).
-# Flat round pads lying face up, in a row along x on the body's mid-plane (z = 0): the
-# shoulder-lateral limits let each hand reach only just across z = 0, so the mid-plane is
-# where both arms reach a pad; each arm strikes the half on its own side, coming down onto
-# it at 30-45 deg forearm declination. The stick is the hand itself: the DH end point (the
-# pen tip on the right arm, the end of the forearm on the left) strikes the pad. The pads
-# stand on risers on the table, each further one higher, so no pad shadows another's
-# striking area. All numbers are estimates (the paper gives none).
+# Flat round pads lying face up. The arms' workspaces do not overlap at pad height: the
+# shoulder-lateral limits and the torso keep the right hand at z >= 0.14 m and the left at
+# z <= -0.14 m, so no pad can be in reach of both hands; each arm has two pads, within the
+# region where its hand comes down onto a pad at >= 20 deg forearm declination, clear of the
+# torso and at a downward speed its servos allow (betty_kinematics/README.md, "Drumming").
+# The right pads stand on risers on the drawing board, the left ones on the table. The
+# stick is the hand itself: the DH end point (the pen tip on the right arm, the rounded end
+# of the forearm on the left) strikes the pad. All numbers are estimates (the paper gives
+# none).
 #   center_xz_m: pad centre [x, z] in frame torso [m]; radius_m: pad radius [m];
 #   top_y_m: height of the striking surface in frame torso [m]; thickness_m: pad thickness;
 #   instruments: Hydrogen instrument names that play this pad (case-insensitive).
 drum_kit:
   pads:
-    - {name: kick,  center_xz_m: [0.14, 0.0],  radius_m: 0.045, top_y_m: -0.300, thickness_m: 0.01, instruments: [Kick, Bass Drum, Kick Drum]}
-    - {name: snare, center_xz_m: [0.225, 0.0], radius_m: 0.045, top_y_m: -0.265, thickness_m: 0.01, instruments: [Snare, Snare Rock, Snare Jazz, Stick, Hand Clap]}
-    - {name: hihat, center_xz_m: [0.30, 0.0],  radius_m: 0.045, top_y_m: -0.225, thickness_m: 0.01, instruments: [Hihat, Hi-Hat, Closed HH, Open HH, Pedal HH, Ride, Ride Jazz, Ride Rock, Crash, Crash Jazz]}
-
-# The twin's sitter (visual servoing, paper §4.5): a board with a face photo that stands in
-# front of the head camera and moves on a scripted path (betty_sim/sitter.py). Twin only,
-# added to the scene only when asked (mjcf.scene_xml(sitter=True)). Estimates: the photo
-# 0.40 m from the camera; its face then spans ~115 px of the 640x480 frame, well above the
-# detector's 80 px.
-#   center_m: rest position of the photo's centre, frame torso [m] (0.08 m below the camera:
-#     the face of the bundled portraits sits in the upper part of the photo);
-#   photo_size_m: [width along z, height along y] [m]; texture_px: photo texture side [px];
-#   path: centre(t) = center_m + amplitude_m * cos(2 pi t / period_s) per axis [x, y, z]
-#     (period 0 = that axis still): at t = 0 the face is off centre and still, so the head
-#     must first find it (settling), then it moves sideways (z) and up/down (y).
-sitter:
-  center_m: [0.45, 0.08, 0.0]
-  photo_size_m: [0.36, 0.36]
-  texture_px: 512
-  path:
-    amplitude_m: [0.0, 0.04, 0.10]
-    period_s: [0.0, 8.0, 12.0]
+    - {name: hihat, center_xz_m: [0.13, 0.25],  radius_m: 0.04, top_y_m: -0.25, thickness_m: 0.01, instruments: [Hihat, Hi-Hat, Closed HH, Open HH, Pedal HH, Ride, Ride Jazz, Ride Rock, Crash, Crash Jazz]}
+    - {name: tom,   center_xz_m: [0.20, 0.18],  radius_m: 0.04, top_y_m: -0.27, thickness_m: 0.01, instruments: [Tom, Tom Hi, Tom Mid, Tom Low, Floor Tom]}
+    - {name: snare, center_xz_m: [0.20, -0.18], radius_m: 0.04, top_y_m: -0.27, thickness_m: 0.01, instruments: [Snare, Snare Rock, Snare Jazz, Stick, Hand Clap]}
+    - {name: kick,  center_xz_m: [0.13, -0.25], radius_m: 0.04, top_y_m: -0.25, thickness_m: 0.01, instruments: [Kick, Bass Drum, Kick Drum]}

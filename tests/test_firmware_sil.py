@@ -6,6 +6,7 @@ joint limits from betty.yaml with the rule PROTOCOL.md states (ceil of the low e
 of the high end). Timings are simulated CPU cycles (deterministic), read from the
 harness's logs; nothing here depends on the host's speed except how long a test waits.
 """
+import bisect
 import math
 import pathlib
 import random
@@ -268,3 +269,52 @@ def test_silent_servo_and_servo_error_bits_reach_the_pc(tmp_path):
     assert report.positions[5] == 512                                # servo 6 still read
     assert status.timeout_mask == 1 << 2
     assert status.dxl_error_bits & overheating
+
+
+# USART1 RX interrupt, ATmega128 vector 30; simavr's byte time at UBRR 16 (11 bits)
+PC_RX_VECTOR = 30
+PC_BYTE_CYCLES = 2992
+# A byte is read before the next can arrive; the longest interrupts-off section (a yield,
+# ~180 cycles) plus the bus interrupts stay far below a byte. Before the bus interrupts
+# were made lean, a byte waited for a whole bus packet (up to ~10 000 cycles).
+PC_RX_MAX_WAIT_CYCLES = 1000
+
+
+def test_pc_bytes_are_read_promptly_while_the_bus_is_busy(tmp_path):
+    """Frames back to back, the bus busy with SYNC_WRITEs and READ_DATA: the RX interrupt
+    of the PC link runs within a fraction of a byte time of every byte (simulated cycles,
+    exact; not a wall-clock timing)."""
+    pc_log = tmp_path / 'pc.log'
+    switch_log = tmp_path / 'rx.log'
+    frames = b''.join(protocol.encode_sync_write(inside_limits(4), 100 + 4 * (k % 50))
+                      for k in range(60))
+    with simavr_harness.SimavrHarness(realtime=False, pc_log=pc_log, switch_log=switch_log,
+                                      switch_vector=PC_RX_VECTOR) as sim:
+        link = Link(sim)
+        try:
+            link.send(protocol.encode_kernel(protocol.KERNEL_MODE_FIXED, 1000))
+            link.wait_frames(protocol.TorqueReport, 1)
+            start, before = sim.cycle(), sim.state()
+            link.send(frames)
+            deadline = time.monotonic() + WAIT_S
+            while time.monotonic() < deadline:
+                state = sim.state()
+                if state.pc['rx_bytes'] - before.pc['rx_bytes'] >= len(frames):
+                    break
+                time.sleep(0.05)
+            sim.flush_logs()
+        finally:
+            link.close()
+        assert state.pc['rx_bytes'] - before.pc['rx_bytes'] >= len(frames), state.pc
+        assert state.bus['sync_writes'] - before.bus['sync_writes'] >= 30, state.bus
+    arrivals = [c for c, d, _ in simavr_harness.read_pc_log(pc_log)
+                if d == 'pc>fw' and c > start]
+    entries = sorted(s['entry'] for s in simavr_harness.read_switch_log(switch_log))
+    assert len(arrivals) >= len(frames)
+    waits = []
+    for c in arrivals:
+        k = bisect.bisect_left(entries, c)
+        assert k < len(entries), f'no RX interrupt after the byte readable at cycle {c}'
+        waits.append(entries[k] - c)
+    assert max(waits) < PC_RX_MAX_WAIT_CYCLES, sorted(waits)[-10:]
+    assert max(waits) < PC_BYTE_CYCLES

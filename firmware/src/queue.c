@@ -12,27 +12,12 @@ void queue_ring_init(queue_ring_t *q, uint8_t *buf, uint8_t size)
 
 bool queue_ring_put(queue_ring_t *q, uint8_t byte)
 {
-    uint8_t head = q->head;
-
-    if ((uint8_t)(head - q->tail) > q->mask) {
-        q->overflows++;
-        return false;
-    }
-    q->buf[head & q->mask] = byte;
-    q->head = (uint8_t)(head + 1u);   /* publish after the byte is stored */
-    return true;
+    return queue_ring_put_inline(q, byte);
 }
 
 bool queue_ring_get(queue_ring_t *q, uint8_t *out)
 {
-    uint8_t tail = q->tail;
-
-    if (tail == q->head) {
-        return false;
-    }
-    *out = q->buf[tail & q->mask];
-    q->tail = (uint8_t)(tail + 1u);   /* release the slot after the byte is read */
-    return true;
+    return queue_ring_get_inline(q, out);
 }
 
 bool queue_ring_peek(const queue_ring_t *q, uint8_t *out)
@@ -90,14 +75,7 @@ bool queue_lin_put(queue_lin_t *q, uint8_t byte)
 
 bool queue_lin_get(queue_lin_t *q, uint8_t *out)
 {
-    uint8_t front = q->front;
-
-    if (front == q->rear) {
-        return false;
-    }
-    *out = q->buf[front];
-    q->front = (uint8_t)(front + 1u);
-    return true;
+    return queue_lin_get_inline(q, out);
 }
 
 uint8_t queue_lin_count(const queue_lin_t *q)

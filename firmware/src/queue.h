@@ -86,4 +86,47 @@ void queue_lin_reset(queue_lin_t *q);                           /* producer, con
 /* Overflows since *seen (mod 256) for a counter read now; updates *seen. Any side. */
 uint8_t queue_overflow_delta(volatile const uint8_t *counter, uint8_t *seen);
 
+/* The put and get of the interrupt handlers, always inlined: a call from an ISR makes
+ * gcc save every call-clobbered register as well (about 60 cycles more per byte, enough
+ * for the bus interrupts at 1 Mbps to keep the CPU busy and the PC-link RX interrupt
+ * waiting for a whole packet). Same contract as the functions above, which use them. */
+#define QUEUE_INLINE static inline __attribute__((always_inline))
+
+QUEUE_INLINE bool queue_ring_put_inline(queue_ring_t *q, uint8_t byte)
+{
+    uint8_t head = q->head;
+
+    if ((uint8_t)(head - q->tail) > q->mask) {
+        q->overflows++;
+        return false;
+    }
+    q->buf[head & q->mask] = byte;
+    q->head = (uint8_t)(head + 1u);   /* publish after the byte is stored */
+    return true;
+}
+
+QUEUE_INLINE bool queue_ring_get_inline(queue_ring_t *q, uint8_t *out)
+{
+    uint8_t tail = q->tail;
+
+    if (tail == q->head) {
+        return false;
+    }
+    *out = q->buf[tail & q->mask];
+    q->tail = (uint8_t)(tail + 1u);   /* release the slot after the byte is read */
+    return true;
+}
+
+QUEUE_INLINE bool queue_lin_get_inline(queue_lin_t *q, uint8_t *out)
+{
+    uint8_t front = q->front;
+
+    if (front == q->rear) {
+        return false;
+    }
+    *out = q->buf[front];
+    q->front = (uint8_t)(front + 1u);
+    return true;
+}
+
 #endif

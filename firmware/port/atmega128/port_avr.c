@@ -55,7 +55,7 @@ void port_init(void)
     UBRR0L = (uint8_t)PORT_UBRR(PORT_BUS_BAUD);
     UCSR0A = 0;
     UCSR0C = _BV(UCSZ01) | _BV(UCSZ00);
-    UCSR0B = _BV(RXEN0) | _BV(TXEN0) | _BV(RXCIE0) | _BV(TXCIE0);
+    UCSR0B = _BV(RXEN0) | _BV(TXEN0) | _BV(RXCIE0);   /* TXCIE0: on a packet's last byte */
 
     /* USART1: PC link, 57600 8N1 */
     UBRR1H = (uint8_t)(PORT_UBRR(PORT_PC_BAUD) >> 8);
@@ -171,14 +171,14 @@ ISR(USART1_RX_vect)
 {
     uint8_t b = UDR1;
 
-    queue_ring_put(&tasks_pc_rx, b);
+    queue_ring_put_inline(&tasks_pc_rx, b);
 }
 
 ISR(USART1_UDRE_vect)
 {
     uint8_t b;
 
-    if (queue_ring_get(&tasks_pc_tx, &b)) {
+    if (queue_ring_get_inline(&tasks_pc_tx, &b)) {
         UDR1 = b;
     } else {
         UCSR1B &= (uint8_t)~_BV(UDRIE1);
@@ -190,26 +190,42 @@ ISR(USART0_RX_vect)
     uint8_t b = UDR0;
 
     if (!port_bus_sending) {                  /* our own echo is dropped */
-        queue_ring_put(&tasks_bus_rx, b);
+        queue_ring_put_inline(&tasks_bus_rx, b);
     }
 }
 
+/* The end of a packet: release the line to the servos' answers. */
+static inline void bus_packet_done(void)
+{
+    UCSR0B &= (uint8_t)~_BV(TXCIE0);
+    bus_dir_rx();
+    port_bus_sending = 0;
+}
+
+/* One byte per UDRE. TXC is cleared with every byte written and its interrupt enabled only
+ * once the queue has drained, so it fires once a packet, after the last byte's stop bit (a
+ * TXC interrupt after every byte, on top of UDRE, kept the CPU in bus interrupts for a
+ * whole packet and the PC link's RX interrupt waiting). If TXC is already set when the
+ * queue drains (the line went idle first), the packet ends here: simavr's UART raises
+ * TXC and the last UDRE together, and its interrupt queue may then lose the TXC
+ * interrupt (the vector stays marked pending and never runs) unless the flag is cleared. */
 ISR(USART0_UDRE_vect)
 {
     uint8_t b;
 
-    if (queue_lin_get(&tasks_bus_tx, &b)) {
+    if (queue_lin_get_inline(&tasks_bus_tx, &b)) {
         UDR0 = b;
+        UCSR0A = _BV(TXC0);                   /* TXC: only after this byte has gone */
+    } else if (UCSR0A & _BV(TXC0)) {
+        UCSR0A = _BV(TXC0);
+        UCSR0B &= (uint8_t)~_BV(UDRIE0);
+        bus_packet_done();
     } else {
-        UCSR0B &= (uint8_t)~_BV(UDRIE0);      /* queue drained: TXC ends the packet */
+        UCSR0B = (uint8_t)((UCSR0B & ~_BV(UDRIE0)) | _BV(TXCIE0));   /* drained */
     }
 }
 
 ISR(USART0_TX_vect)
 {
-    /* last stop bit is out: release the line to the servos' answers */
-    if (!(UCSR0B & _BV(UDRIE0)) && queue_lin_drained(&tasks_bus_tx)) {
-        bus_dir_rx();
-        port_bus_sending = 0;
-    }
+    bus_packet_done();                        /* the last stop bit is out */
 }

@@ -164,3 +164,22 @@ drum_kit:
     - {name: tom,   center_xz_m: [0.20, 0.18],  radius_m: 0.04, top_y_m: -0.27, thickness_m: 0.01, instruments: [Tom, Tom Hi, Tom Mid, Tom Low, Floor Tom]}
     - {name: snare, center_xz_m: [0.20, -0.18], radius_m: 0.04, top_y_m: -0.27, thickness_m: 0.01, instruments: [Snare, Snare Rock, Snare Jazz, Stick, Hand Clap]}
     - {name: kick,  center_xz_m: [0.13, -0.25], radius_m: 0.04, top_y_m: -0.25, thickness_m: 0.01, instruments: [Kick, Bass Drum, Kick Drum]}
+
+# The twin's sitter (visual servoing, paper §4.5): a board with a face photo that stands in
+# front of the head camera and moves on a scripted path (betty_sim/sitter.py). Twin only,
+# added to the scene only when asked (mjcf.scene_xml(sitter=True)). Estimates: the photo
+# 0.40 m from the camera; its face then spans ~115 px of the 640x480 frame, well above the
+# detector's 80 px.
+#   center_m: rest position of the photo's centre, frame torso [m] (0.08 m below the camera:
+#     the face of the bundled portraits sits in the upper part of the photo);
+#   photo_size_m: [width along z, height along y] [m]; texture_px: photo texture side [px];
+#   path: centre(t) = center_m + amplitude_m * cos(2 pi t / period_s) per axis [x, y, z]
+#     (period 0 = that axis still): at t = 0 the face is off centre and still, so the head
+#     must first find it (settling), then it moves sideways (z) and up/down (y).
+sitter:
+  center_m: [0.45, 0.08, 0.0]
+  photo_size_m: [0.36, 0.36]
+  texture_px: 512
+  path:
+    amplitude_m: [0.0, 0.04, 0.10]
+    period_s: [0.0, 8.0, 12.0]

@@ -151,6 +151,7 @@ twin:
 # z <= -0.14 m, so no pad can be in reach of both hands; each arm has two pads, within the
 # region where its hand comes down onto a pad at >= 20 deg forearm declination, clear of the
 # torso and at a downward speed its servos allow (betty_kinematics/README.md, "Drumming").
+# The pad nearer the body lies lower, so the forearm striking the far pad passes over it.
 # The right pads stand on risers on the drawing board, the left ones on the table. The
 # stick is the hand itself: the DH end point (the pen tip on the right arm, the rounded end
 # of the forearm on the left) strikes the pad. All numbers are estimates (the paper gives
@@ -160,10 +161,10 @@ twin:
 #   instruments: Hydrogen instrument names that play this pad (case-insensitive).
 drum_kit:
   pads:
-    - {name: hihat, center_xz_m: [0.13, 0.25],  radius_m: 0.04, top_y_m: -0.25, thickness_m: 0.01, instruments: [Hihat, Hi-Hat, Closed HH, Open HH, Pedal HH, Ride, Ride Jazz, Ride Rock, Crash, Crash Jazz]}
-    - {name: tom,   center_xz_m: [0.20, 0.18],  radius_m: 0.04, top_y_m: -0.27, thickness_m: 0.01, instruments: [Tom, Tom Hi, Tom Mid, Tom Low, Floor Tom]}
-    - {name: snare, center_xz_m: [0.20, -0.18], radius_m: 0.04, top_y_m: -0.27, thickness_m: 0.01, instruments: [Snare, Snare Rock, Snare Jazz, Stick, Hand Clap]}
-    - {name: kick,  center_xz_m: [0.13, -0.25], radius_m: 0.04, top_y_m: -0.25, thickness_m: 0.01, instruments: [Kick, Bass Drum, Kick Drum]}
+    - {name: hihat, center_xz_m: [0.13, 0.25],  radius_m: 0.04, top_y_m: -0.28, thickness_m: 0.01, instruments: [Hihat, Hi-Hat, Closed HH, Open HH, Pedal HH, Ride, Ride Jazz, Ride Rock, Crash, Crash Jazz]}
+    - {name: tom,   center_xz_m: [0.20, 0.18],  radius_m: 0.04, top_y_m: -0.25, thickness_m: 0.01, instruments: [Tom, Tom Hi, Tom Mid, Tom Low, Floor Tom]}
+    - {name: snare, center_xz_m: [0.20, -0.18], radius_m: 0.04, top_y_m: -0.25, thickness_m: 0.01, instruments: [Snare, Snare Rock, Snare Jazz, Stick, Hand Clap]}
+    - {name: kick,  center_xz_m: [0.13, -0.25], radius_m: 0.04, top_y_m: -0.28, thickness_m: 0.01, instruments: [Kick, Bass Drum, Kick Drum]}
 
 # The twin's sitter (visual servoing, paper §4.5): a board with a face photo that stands in
 # front of the head camera and moves on a scripted path (betty_sim/sitter.py). Twin only,

@@ -30,6 +30,7 @@ import numpy as np
 from betty_description import default
 from betty_description import mjcf
 from betty_sim import commands
+from betty_sim import drum_hits
 from betty_sim.sheet import Sheet
 
 SETTLE_S = 0.3            # a trajectory is done this long after its last point
@@ -55,12 +56,12 @@ class Twin:
 
     def __init__(self, robot=None, settings: Optional[commands.BridgeSettings] = None,
                  ink: bool = True, contacts: bool = True, sample_period_s: float = 0.0,
-                 kernel=None, sitter=None):
+                 kernel=None, sitter=None, drums: bool = False):
         self.robot = robot or default()
         self.settings = settings or commands.BridgeSettings()
         self.settings.check()
         twin_cfg = mjcf._twin(self.robot)
-        self.model = mjcf.load_model(self.robot, sitter=sitter is not None)
+        self.model = mjcf.load_model(self.robot, sitter=sitter is not None, drums=drums)
         self.data = mujoco.MjData(self.model)
         self.sitter = sitter             # betty_sim.sitter.Sitter: moved at every bridge tick
         if sitter is not None:
@@ -86,6 +87,9 @@ class Twin:
         self.pen_geom = m.geom('pen').id
         self.board_geom = m.geom('board').id
         self._ink_pair = tuple(sorted((self.pen_geom, self.board_geom)))
+        # drum scene: hand-pad contacts are hits (betty_sim.drum_hits), not collisions
+        self.drum_hits = drum_hits.HitDetector(m) if drums else None
+        self._hit_pairs = self.drum_hits.pairs if drums else frozenset()
         robot_bodies = {m.body(b).id for b in ('torso',)}
         self._robot_body = np.zeros(m.nbody, bool)
         for b in range(m.nbody):
@@ -134,6 +138,8 @@ class Twin:
         self.kernel_reports: list = []
         if self.kernel is not None:
             self.kernel.reset()
+        if self.drum_hits is not None:
+            self.drum_hits.reset()
         self._tick()
 
     @property
@@ -274,12 +280,16 @@ class Twin:
     def _sample_contacts(self) -> None:
         d = self.data
         pen_on_board = False
+        if self.drum_hits is not None:
+            self.drum_hits.sample(d)
         if self.contacts_enabled and d.ncon:
             seen = {}
             for g1, g2 in d.contact.geom[:d.ncon].tolist():
                 key = (g1, g2) if g1 < g2 else (g2, g1)
                 if key == self._ink_pair:
                     pen_on_board = True
+                    continue
+                if key in self._hit_pairs:
                     continue
                 b1, b2 = self._geom_body[g1], self._geom_body[g2]
                 if self._moving_body[b1] or self._moving_body[b2]:

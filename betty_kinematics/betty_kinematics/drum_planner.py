@@ -1,0 +1,522 @@
+"""Drum notes -> one joint trajectory of both arms, through the IK. Pure numpy, no rclpy.
+
+    plan = drum_planner.plan(pattern)            # a drum_pattern.Pattern
+    if not plan.ok: print(plan.report())         # notes too close together: nothing to play
+    plan.t_s, plan.q_rad                         # (K,), (K, 6): right then left arm joints
+
+How (details in the package README, "Drumming"):
+1. Strike geometry per (arm, pad): the stick is the hand itself, its lowest collision point
+   (the pen's nib on the right arm, the rounded end of the forearm on the left, both at the
+   DH end point) strikes the pad. On each pad's disc (within `pad_margin` of its radius) the
+   point used is the one furthest to the arm's own side where the IK solves the whole
+   vertical strike line (raise height down to `press_m` below the surface) and the forearm
+   comes down at >= `min_declination_deg`; none = the arm cannot reach that pad.
+2. A strike: the hand waits `raise_m` above the pad, comes straight down at
+   `strike_speed_m_s`, crosses the pad surface at the beat time minus `lead_s` (the servo
+   chain's lag; the hand meets the pad at the beat), goes on to `press_m` below the surface
+   (the pad stops it), stays there `dwell_s` and rebounds to the raise height at the same
+   speed (the servos lag the goal by tens of ms: a shorter press would not reach the pad).
+   Between strikes an arm travels joint-linear over a via point `travel_lift_m` above both
+   raise points.
+   Every segment runs each joint at no more than `speed_fraction` x its servo's no-load speed
+   (model.max_speeds_rad_s).
+3. Arm choice per note, in time order, notes at one time together: only arms that reach the
+   pad, then an assignment in which every arm is free in time (its previous strike's rebound
+   + travel + this strike's down stroke fit before the beat); among those the least travel.
+   A note no arm can play in time is reported (`Infeasible`: which note, the time needed and
+   the time available), never dropped silently: `plan.ok` is False and the node plays
+   nothing.
+"""
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+
+import numpy as np
+
+from betty_description import default as _default_model
+from betty_kinematics import workspace
+from betty_kinematics.kinematics import elbow_position
+from betty_kinematics.kinematics import ik
+from betty_kinematics.kinematics import jacobian
+
+ARMS = ('right', 'left')
+SIDE = {'right': 1.0, 'left': -1.0}
+SAME_TIME_S = 0.001          # notes closer than this are played together
+SPEED_SAFETY = 0.9           # strike points need joint speeds <= this x the limit
+_GRID = 15                   # candidate strike points per pad: a 15 x 15 grid on the disc
+
+
+@dataclasses.dataclass(frozen=True)
+class StrikeParams:
+    """The knobs of `plan`; each is a drum_node parameter of the same name."""
+    raise_m: float = 0.02              # hand height above the pad before and after a strike
+    strike_speed_m_s: float = 0.3      # downward hand speed when it meets the pad
+    press_m: float = 0.01              # the goal goes this far below the pad surface
+    dwell_s: float = 0.02              # ... and stays there this long (the servo lags)
+    lead_s: float = 0.05               # the goal crosses the surface this long before the beat:
+    #                                    the lag of bridge tick + servo response, measured on
+    #                                    the twin (README "Drumming"); measure it on the robot
+    speed_fraction: float = 0.8        # of each servo's no-load speed
+    travel_lift_m: float = 0.02        # via point above both raise points between pads
+    min_declination_deg: float = 20.0  # forearm below horizontal at the pad
+    pad_margin: float = 0.75           # strike points within this fraction of the radius
+    rest_s: float = 0.01               # pause between two motions of one arm
+    sample_dt_s: float = 0.005         # spacing of the IK samples along a strike
+    lead_in_s: float = 0.5             # extra time before the first note
+    clearance_m: float = 0.005         # arm links from the torso and the board
+
+    def validate(self):
+        for name in ('raise_m', 'strike_speed_m_s', 'press_m', 'speed_fraction',
+                     'sample_dt_s', 'pad_margin'):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f'{name} must be a finite number > 0, got {v!r}')
+        for name in ('lead_s', 'dwell_s', 'travel_lift_m', 'rest_s', 'lead_in_s',
+                     'min_declination_deg', 'clearance_m'):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f'{name} must be a finite number >= 0, got {v!r}')
+        if self.speed_fraction > 1.0:
+            raise ValueError(f'speed_fraction must be in (0, 1], got {self.speed_fraction}')
+        if self.pad_margin > 1.0:
+            raise ValueError(f'pad_margin must be in (0, 1], got {self.pad_margin}')
+        return self
+
+    @property
+    def down_s(self) -> float:
+        """Down stroke: raise height to the surface."""
+        return self.raise_m / self.strike_speed_m_s
+
+    @property
+    def after_s(self) -> float:
+        """From the surface crossing to the end of the rebound."""
+        return (2.0 * self.press_m + self.raise_m) / self.strike_speed_m_s + self.dwell_s
+
+
+@dataclasses.dataclass(frozen=True)
+class StrikeGeometry:
+    """How `arm` strikes `pad`: the strike line, sampled, relative to the surface crossing.
+
+    point_m: (3,) where the hand's lowest point meets the pad; tip_offset_m: the DH end
+    point stands this far above that point at contact; rel_t_s (n,), q_rad (n, 3): the
+    strike from the raise height (rel_t_s[0] = -down_s) through the press to the rebound.
+    """
+    arm: str
+    pad: str
+    point_m: np.ndarray
+    declination_deg: float
+    tip_offset_m: float
+    rel_t_s: np.ndarray
+    q_rad: np.ndarray
+
+    @property
+    def q_raise(self) -> np.ndarray:
+        return self.q_rad[0]
+
+
+@dataclasses.dataclass(frozen=True)
+class Strike:
+    """One planned hit: note index, the note, arm, pad, beat time [s] on the trajectory's
+    clock, where the hand meets the pad (3,) and its planned downward speed [m/s]."""
+    index: int
+    note: object
+    arm: str
+    pad: str
+    t_s: float
+    point_m: np.ndarray
+    speed_m_s: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Infeasible:
+    """A note that cannot be played: why, the time it needs and the time it has [s]."""
+    index: int
+    note: object
+    reason: str            # 'too_close', 'unreachable', 'too_many_at_once'
+    needed_s: float
+    available_s: float
+    detail: str
+
+    def __str__(self):
+        n = self.note
+        head = f'note {self.index} ({n.pad} at {n.t_s:.3f} s, {n.source})'
+        if self.reason == 'too_close':
+            return (f'{head}: too close to the note before it on the same arm: needs '
+                    f'{self.needed_s:.3f} s after it, has {self.available_s:.3f} s '
+                    f'({self.detail})')
+        return f'{head}: {self.detail}'
+
+
+@dataclasses.dataclass(frozen=True)
+class DrumPlan:
+    """joint_names (6,): right arm then left arm, DH order; t_s (K,) from 0; q_rad (K, 6);
+    strikes: the planned hits; infeasible: notes that cannot be played (then t_s, q_rad are
+    empty); offset_s: the pattern's time 0 on the trajectory's clock."""
+    joint_names: tuple
+    t_s: np.ndarray
+    q_rad: np.ndarray
+    strikes: tuple
+    infeasible: tuple
+    offset_s: float
+    params: StrikeParams
+
+    @property
+    def ok(self) -> bool:
+        return not self.infeasible
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1]) if len(self.t_s) else 0.0
+
+    def report(self) -> str:
+        if self.ok:
+            return (f'{len(self.strikes)} notes planned on '
+                    f'{", ".join(sorted({s.arm for s in self.strikes}))} arm(s), '
+                    f'{self.duration_s:.2f} s')
+        return (f'{len(self.infeasible)} of {len(self.infeasible) + len(self.strikes)} notes '
+                'cannot be played: ' + '; '.join(str(i) for i in self.infeasible))
+
+
+class _Kit:
+    """Per-model constants: joint limits, speed limits, hand radii."""
+
+    def __init__(self, model, params):
+        self.model = model
+        self.params = params
+        self.names = {arm: model.arm_joint_names(arm) for arm in ARMS}
+        self.vmax = {arm: params.speed_fraction * model.max_speeds_rad_s(self.names[arm])
+                     for arm in ARMS}
+        twin = model.raw.get('twin') or {}
+        # radius of the hand's contact geometry at the DH end point (betty_description/mjcf):
+        # the pen's nib sphere on the right arm, the forearm capsule's rounded end on the left
+        self.hand_radius_m = {'right': float(twin.get('pen_tip_radius_m', 0.0)),
+                              'left': float(model.body['forearm_radius_m'])}
+        self.home = {arm: model.arm_pose('home', arm) for arm in ARMS}
+
+    def move_s(self, arm, q0, q1) -> float:
+        """Shortest time of a joint-linear move within the speed limits."""
+        return float(np.max(np.abs(np.asarray(q1) - np.asarray(q0)) / self.vmax[arm]))
+
+
+def _clear(q, arm, model, params, target=None) -> np.ndarray:
+    """(..., 3) joint angles -> (...,) bool: the arm's links keep `clearance_m` from the
+    torso, the board (betty_kinematics.workspace) and every pad but `target` (pads as
+    boxes around their discs)."""
+    gaps = workspace.clearance(q, arm, model)
+    ok = (gaps['torso'] >= params.clearance_m) & (gaps['board'] >= params.clearance_m)
+    t = np.linspace(0.0, 1.0, 12)
+    for pad in model.drum_kit().pads:
+        if pad.name == target:
+            continue
+        center = (pad.center_xz_m[0], pad.top_y_m - 0.5 * pad.thickness_m, pad.center_xz_m[1])
+        size = (2 * pad.radius_m, pad.thickness_m, 2 * pad.radius_m)
+        for a, b, radius in workspace.link_segments(q, arm, model).values():
+            pts = a[..., None, :] + (b - a)[..., None, :] * t[:, None]
+            gap = workspace.box_distance(pts, center, size).min(axis=-1) - radius
+            ok &= gap >= params.clearance_m
+    return ok
+
+
+def _declination(points, q, arm, model):
+    e = elbow_position(q, arm=arm, model=model)
+    d = points - e
+    return np.degrees(np.arcsin(np.clip(-d[..., 1] / np.linalg.norm(d, axis=-1), -1, 1)))
+
+
+def strike_geometry(kit: _Kit, arm: str, pad) -> StrikeGeometry | None:
+    """The strike of `arm` on `pad` (see the module docstring), None if it cannot reach."""
+    p = kit.params
+    m = kit.model
+    r = p.pad_margin * pad.radius_m
+    g = np.linspace(-r, r, _GRID)
+    gx, gz = np.meshgrid(g, g, indexing='ij')
+    inside = gx ** 2 + gz ** 2 <= r * r + 1e-12
+    cx, cz = pad.center_xz_m
+    xz = np.stack([cx + gx[inside], cz + gz[inside]], -1)
+    n = len(xz)
+    # the strike line of the DH end point, sampled at the heights it passes
+    levels = np.array([p.raise_m, 0.5 * p.raise_m, 0.0, -p.press_m])
+    # hand contact offset from the forearm direction at the surface (first guess: 0)
+    surface = np.stack([xz[:, 0], np.full(n, pad.top_y_m), xz[:, 1]], -1)
+    res = ik(surface, arm=arm, model=m)
+    dec = _declination(surface, res.q, arm, m)
+    radius = kit.hand_radius_m[arm]
+    offset = radius * (1.0 - np.sin(np.radians(np.clip(dec, 0.0, 90.0))))
+    ok = res.ok & (dec >= p.min_declination_deg)
+    down = np.broadcast_to([0.0, -p.strike_speed_m_s, 0.0], (n, 3))[..., None]
+    for level in levels:
+        pts = surface + np.stack([np.zeros(n), offset + level, np.zeros(n)], -1)
+        sol = ik(pts, arm=arm, model=m)
+        ok &= sol.ok
+        # joint speeds of the straight-down stroke there (singular = too fast)
+        jac = jacobian(sol.q, arm=arm, model=m)
+        good = np.abs(np.linalg.det(jac)) > 1e-9
+        qd = np.full((n, 3), np.inf)
+        qd[good] = np.linalg.solve(jac[good], down[good])[..., 0]
+        ok &= np.all(np.abs(qd) <= SPEED_SAFETY * kit.vmax[arm], axis=-1)
+        ok &= _clear(sol.q, arm, m, p, target=pad.name)
+    if not ok.any():
+        return None
+    score = np.where(ok, SIDE[arm] * xz[:, 1] + 1e-5 * dec, -np.inf)
+    best = int(np.argmax(score))
+    point = surface[best]
+    tip_offset = float(offset[best])
+    # sample the strike in time: down from the raise height, press, rebound
+    v = p.strike_speed_m_s
+    t_down = np.arange(-p.down_s, 0.0, p.sample_dt_s)
+    t_press = p.press_m / v
+    t_lift = t_press + p.dwell_s
+    t_up_end = p.after_s
+    rel = np.unique(np.concatenate([t_down, [0.0, t_press, t_lift],
+                                    np.arange(t_lift, t_up_end, p.sample_dt_s),
+                                    [t_up_end]]))
+    height = np.where(rel <= t_press, -v * rel,
+                      np.where(rel <= t_lift, -p.press_m, -p.press_m + v * (rel - t_lift)))
+    height = np.minimum(height, p.raise_m)
+    pts = point + np.stack([np.zeros_like(rel), tip_offset + height, np.zeros_like(rel)], -1)
+    q = np.empty((len(rel), 3))
+    prev = None
+    for k in range(len(rel)):
+        sol = ik(pts[k], arm=arm, q_prev=prev, model=m)
+        if not sol.ok:
+            return None
+        q[k] = prev = sol.q
+    speeds = np.abs(np.diff(q, axis=0)) / np.diff(rel)[:, None]
+    if np.any(speeds > kit.vmax[arm] * (1 + 1e-9)):
+        return None
+    return StrikeGeometry(arm, pad.name, point, float(dec[best]), tip_offset, rel, q)
+
+
+_CACHE: dict = {}
+
+
+def _geometries(model, params):
+    """(kit, {(arm, pad): StrikeGeometry or None}), computed once per model and params."""
+    key = (id(model), params)
+    hit = _CACHE.get(key)
+    if hit is None or hit[0] is not model:
+        kit = _Kit(model, params)
+        geo = {(arm, pad.name): strike_geometry(kit, arm, pad)
+               for arm in ARMS for pad in model.drum_kit().pads}
+        if len(_CACHE) > 16:
+            _CACHE.clear()
+        hit = _CACHE[key] = (model, kit, geo)
+    return hit[1], hit[2]
+
+
+def reach(model=None, params=None) -> dict:
+    """{(arm, pad): StrikeGeometry or None} for the model's drum kit."""
+    model = model or _default_model()
+    params = (params or StrikeParams()).validate()
+    return _geometries(model, params)[1]
+
+
+class _ArmTimeline:
+    """Breakpoints (t, q) of one arm; linear in joint space between them."""
+
+    def __init__(self, kit, arm, q0):
+        self.kit, self.arm = kit, arm
+        self.t = [0.0]
+        self.q = [np.asarray(q0, float)]
+        self.free_s = 0.0                  # when the arm is done with its last motion
+        self.last_cross_s = 0.0            # surface crossing of its last strike (0: none yet)
+        self.last_geo = None
+
+    @property
+    def q_now(self):
+        return self.q[-1]
+
+    def travel(self, geo):
+        """[(q, duration)] legs from where the arm is to geo's raise pose."""
+        kit, p = self.kit, self.kit.params
+        if self.last_geo is geo:
+            return []
+        if self.last_geo is None:
+            return [(geo.q_raise, kit.move_s(self.arm, self.q_now, geo.q_raise))]
+        a, b = self.last_geo, geo
+        top = max(a.point_m[1] + a.tip_offset_m, b.point_m[1] + b.tip_offset_m) \
+            + p.raise_m + p.travel_lift_m
+        via = 0.5 * (a.point_m + b.point_m)
+        via[1] = top
+        sol = ik(via, arm=self.arm, q_prev=self.q_now, model=kit.model)
+        if not sol.ok or not _clear(sol.q, self.arm, kit.model, p):
+            return [(geo.q_raise, kit.move_s(self.arm, self.q_now, geo.q_raise))]
+        return [(sol.q, kit.move_s(self.arm, self.q_now, sol.q)),
+                (geo.q_raise, kit.move_s(self.arm, sol.q, geo.q_raise))]
+
+    def needed_s(self, geo):
+        """Time from this arm's last strike (free_s) to its next beat on geo's pad."""
+        p = self.kit.params
+        legs = self.travel(geo)
+        move = sum(d for _, d in legs) + p.rest_s * len(legs)
+        return move + p.down_s + p.rest_s
+
+    def add_strike(self, geo, t_cross):
+        p = self.kit.params
+        start = t_cross - p.down_s
+        legs = self.travel(geo)
+        t = self.free_s + p.rest_s
+        for q, d in legs:
+            self.t.append(t)
+            self.q.append(self.q_now.copy())     # hold, then move
+            t += d
+            self.t.append(t)
+            self.q.append(q)
+            t += p.rest_s
+        if start > self.t[-1] + 1e-9:
+            self.t.append(start)
+            self.q.append(self.q_now.copy())
+        for rt, q in zip(geo.rel_t_s, geo.q_rad):
+            self.t.append(t_cross + rt)
+            self.q.append(q)
+        self.free_s = t_cross + geo.rel_t_s[-1]
+        self.last_cross_s = t_cross
+        self.last_geo = geo
+
+    def go_home(self, t_end):
+        kit, p = self.kit, self.kit.params
+        d = kit.move_s(self.arm, self.q_now, kit.home[self.arm])
+        self.t.append(self.free_s + p.rest_s)
+        self.q.append(self.q_now.copy())
+        self.t.append(self.free_s + p.rest_s + d)
+        self.q.append(kit.home[self.arm].copy())
+        return self.t[-1]
+
+    def sample(self, t):
+        tt = np.array(self.t)
+        qq = np.array(self.q)
+        keep = np.concatenate([np.diff(tt) > 1e-9, [True]])     # last of equal times wins
+        tt, qq = tt[keep], qq[keep]
+        return np.stack([np.interp(t, tt, qq[:, j]) for j in range(3)], -1)
+
+
+def plan(pattern, model=None, params=None, start_q=None) -> DrumPlan:
+    """Notes of `pattern` (drum_pattern.Pattern) -> DrumPlan of both arms.
+
+    start_q: (6,) current joint angles [rad], right arm then left arm, DH order (default:
+    pose home); the trajectory starts there at time 0 and ends at home.
+    """
+    model = model or _default_model()
+    params = (params or StrikeParams()).validate()
+    kit, geo = _geometries(model, params)
+    names = tuple(kit.names['right'] + kit.names['left'])
+    if start_q is None:
+        start_q = np.concatenate([kit.home['right'], kit.home['left']])
+    start_q = np.asarray(start_q, float)
+    if start_q.shape != (6,) or not np.all(np.isfinite(start_q)):
+        raise ValueError(f'start_q must be 6 finite joint angles, got {start_q!r}')
+    lines = {'right': _ArmTimeline(kit, 'right', start_q[:3]),
+             'left': _ArmTimeline(kit, 'left', start_q[3:])}
+    notes = list(pattern.notes)
+    known = set(model.drum_kit().pad_names)
+    infeasible = []
+    # the pattern's time 0 on the trajectory's clock: every arm can reach its first pad
+    first = {}
+    for i, n in enumerate(notes):
+        for arm in ARMS:
+            if n.pad in known and geo[(arm, n.pad)] is not None:
+                first.setdefault(arm, geo[(arm, n.pad)])
+    lead = max([lines[a].needed_s(g) for a, g in first.items()] + [0.0])
+    offset = math.ceil((lead + params.lead_in_s + params.lead_s) * 10.0) / 10.0
+
+    strikes = []
+    i = 0
+    while i < len(notes):
+        j = i
+        while j + 1 < len(notes) and notes[j + 1].t_s - notes[i].t_s < SAME_TIME_S:
+            j += 1
+        group = list(range(i, j + 1))
+        i = j + 1
+        playable = []
+        pads_now = set()
+        for k in group:
+            n = notes[k]
+            if n.pad in pads_now:
+                infeasible.append(Infeasible(k, n, 'too_many_at_once', math.inf, 0.0,
+                                             f'a second note on pad {n.pad} at the same time'))
+                continue
+            pads_now.add(n.pad)
+            arms = [a for a in ARMS if n.pad in known and geo[(a, n.pad)] is not None]
+            if not arms:
+                why = (f'no pad {n.pad!r} in the drum kit' if n.pad not in known
+                       else f'neither arm reaches pad {n.pad}')
+                infeasible.append(Infeasible(k, n, 'unreachable', math.inf, 0.0, why))
+            else:
+                playable.append((k, arms))
+        best = None
+        # try to play as many notes of the group as possible (2 arms: at most 2 notes)
+        for size in range(min(len(playable), len(ARMS)), 0, -1):
+            for chosen in itertools.combinations(playable, size):
+                for arms in itertools.product(*[a for _, a in chosen]):
+                    if len(set(arms)) < len(arms):
+                        continue
+                    cost, fits = 0.0, True
+                    for (k, _), arm in zip(chosen, arms):
+                        g = geo[(arm, notes[k].pad)]
+                        beat = offset + notes[k].t_s - params.lead_s
+                        need = lines[arm].needed_s(g)
+                        if beat - lines[arm].free_s < need - 1e-9:
+                            fits = False
+                            break
+                        cost += sum(d for _, d in lines[arm].travel(g))
+                    if fits and (best is None or cost < best[0]):
+                        best = (cost, chosen, arms)
+            if best is not None:
+                break
+        played = set()
+        if best is not None:
+            _, chosen, arms = best
+            for (k, _), arm in zip(chosen, arms):
+                n = notes[k]
+                g = geo[(arm, n.pad)]
+                t_beat = offset + n.t_s
+                lines[arm].add_strike(g, t_beat - params.lead_s)
+                strikes.append(Strike(k, n, arm, n.pad, t_beat, g.point_m.copy(),
+                                      params.strike_speed_m_s))
+                played.add(k)
+        for k, arms in playable:
+            if k in played:
+                continue
+            n = notes[k]
+            if len(group) > len(ARMS) and best is not None and len(best[1]) == len(ARMS):
+                infeasible.append(Infeasible(
+                    k, n, 'too_many_at_once', math.inf, 0.0,
+                    f'{len(group)} notes at once, Betty has {len(ARMS)} hands'))
+                continue
+            beat = offset + n.t_s - params.lead_s
+            # the arm closest to being free explains the conflict: the time it needs from
+            # its previous note to this one, and the time the pattern gives it
+            options = [(lines[a].free_s - lines[a].last_cross_s
+                        + lines[a].needed_s(geo[(a, n.pad)]), beat - lines[a].last_cross_s, a)
+                       for a in arms]
+            need, have, arm = min(options, key=lambda o: o[0] - o[1])
+            prev = [s for s in strikes if s.arm == arm]
+            before = f'note {prev[-1].index} on the {arm} arm' if prev else f'{arm} arm'
+            infeasible.append(Infeasible(
+                k, n, 'too_close', need, max(have, 0.0),
+                f'{arm} arm after {before}; '
+                + ('the other arm is busy too' if len(arms) > 1 else
+                   f'only the {arm} arm reaches {n.pad}')))
+    infeasible.sort(key=lambda x: x.index)
+    strikes.sort(key=lambda s: s.index)
+    if infeasible:
+        return DrumPlan(names, np.zeros(0), np.zeros((0, 6)), tuple(strikes),
+                        tuple(infeasible), offset, params)
+    end = max(lines[a].go_home(0.0) for a in ARMS)
+    times = sorted(set(np.round(np.concatenate(
+        [lines['right'].t, lines['left'].t, np.arange(0.0, end, 0.02), [end]]), 6)))
+    t = np.array(times)
+    q = np.concatenate([lines['right'].sample(t), lines['left'].sample(t)], -1)
+    return DrumPlan(names, t, q, tuple(strikes), (), offset, params)
+
+
+def joint_speed_excess(plan_: DrumPlan, model=None) -> float:
+    """Largest segment speed of any joint as a fraction of its servo's no-load speed."""
+    model = model or _default_model()
+    if len(plan_.t_s) < 2:
+        return 0.0
+    vmax = model.max_speeds_rad_s(list(plan_.joint_names))
+    v = np.abs(np.diff(plan_.q_rad, axis=0)) / np.diff(plan_.t_s)[:, None]
+    return float(np.max(v / vmax))

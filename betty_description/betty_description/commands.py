@@ -27,12 +27,13 @@ path through either, so the twin moves as the robot would.
    servos. A fixed speed > 0 overrides; else, following a trajectory, the fastest joint
    velocity needed now x a margin, at least a minimum; for a direct command its largest
    |velocity|, else a default. Always within (0, the slowest servo's max speed].
-4. Quantisation (`Encoder.quantise`): goal [rad] -> clamp to the joint limits -> Dynamixel
-   position (rounded to nearest, 0..1023); speed -> Moving Speed units (rounded up, never 0
-   for a speed > 0). `paper8` (the 14-byte frame) carries value / 4 rounded half up and
-   clamped to 0..0xFE, as betty_bridge.protocol encodes it, so positions move in steps of 4
-   units and so does the speed (never 0); `full10` carries the servo's own 0.29 deg unit.
-   Then the firmware's clamp to the compiled-in joint limits, and back to radians.
+4. Quantisation (`Encoder.quantise`; `link_positions`, `link_speed` on servo units): goal
+   [rad] -> clamp to the joint limits -> Dynamixel position (rounded to nearest, 0..1023);
+   speed -> Moving Speed units (rounded up, never 0 for a speed > 0). `paper8` (the 14-byte
+   frame) carries value / 4 rounded half up and clamped to 0..0xFE, as betty_bridge.protocol
+   encodes it, so positions move in steps of 4 units and so does the speed (never 0);
+   `full10` carries the servo's own 0.29 deg unit. Then the firmware's clamp to the
+   compiled-in joint limits, and back to radians.
 
 Where the bridge's and the twin's former copies differed, this module does:
 * Arguments, not a settings object: `on_invalid`, `jump_tolerance_rad`,
@@ -369,6 +370,35 @@ def _half_up(x):
     return np.floor(np.asarray(x, dtype=float) + 0.5)
 
 
+def link_positions(position, protocol: str) -> np.ndarray:
+    """Dynamixel goal positions (float, any shape) -> what the servos get through `protocol`.
+
+    Rounded to whole units and clipped to 0..1023; `paper8` then carries position / 4
+    rounded half up, the byte clamped to 0..0xFE, times 4 (0..1016 in steps of 4).
+    """
+    check_protocol(protocol)
+    pos = np.clip(np.rint(np.asarray(position, dtype=float)), 0, POSITION_MAX)
+    if protocol == 'paper8':
+        pos = np.clip(_half_up(pos / 4.0), 0, PAPER8_BYTE_MAX) * 4
+    return pos
+
+
+def link_speed(speed_rad_s: float, speed_unit_rad_s: float, protocol: str) -> int:
+    """A Moving Speed [rad/s] -> the register value the servos get through `protocol`.
+
+    Rounded up to whole units (1..1023; a speed <= 0 is 0 = no limit); `paper8` carries
+    speed / 4 rounded half up (0..0xFE, never 0 for a speed > 0), times 4.
+    """
+    check_protocol(protocol)
+    v = float(speed_rad_s)
+    if v <= 0:
+        return 0
+    speed = int(min(max(math.ceil(v / speed_unit_rad_s - 1e-9), 1), SPEED_MAX))
+    if protocol == 'paper8':
+        speed = 4 * max(int(min(_half_up(speed / 4.0), PAPER8_BYTE_MAX)), 1)
+    return speed
+
+
 class Encoder:
     """The protocol's encoding and the firmware's clamp for one robot (arrays precomputed)."""
 
@@ -388,19 +418,10 @@ class Encoder:
         Returns ((10,) goal [rad], Moving Speed [rad/s] (inf = register 0 = no limit),
         (10,) goal positions [units], Moving Speed [units]). A speed <= 0 is register 0.
         """
-        check_protocol(protocol)
         q = np.minimum(np.maximum(np.asarray(q_goal_rad, dtype=float), self.lo), self.hi)
-        pos = self.center + self.direction * (q - self.offset_rad) / self.unit_rad
-        pos = np.clip(np.rint(pos), 0, POSITION_MAX)
-        v = float(speed_rad_s)
-        speed = 0 if v <= 0 else int(min(max(math.ceil(v / self.speed_unit_rad_s - 1e-9), 1),
-                                         SPEED_MAX))
-        if protocol == 'paper8':
-            pos = np.clip(_half_up(pos / 4.0), 0, PAPER8_BYTE_MAX) * 4
-            ss = int(min(max(_half_up(speed / 4.0), 0), PAPER8_BYTE_MAX))
-            if ss == 0 and speed > 0:
-                ss = 1
-            speed = 4 * ss
+        pos = link_positions(self.center + self.direction * (q - self.offset_rad) / self.unit_rad,
+                             protocol)
+        speed = link_speed(speed_rad_s, self.speed_unit_rad_s, protocol)
         # the firmware clamps goals to the compiled-in joint limits
         q_applied = self.offset_rad + self.direction * (pos - self.center) * self.unit_rad
         q_applied = np.minimum(np.maximum(q_applied, self.lo), self.hi)

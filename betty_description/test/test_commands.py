@@ -326,3 +326,16 @@ def test_goals_are_clamped_to_the_joint_limits():
     np.testing.assert_array_equal(pos, np.rint(M.rad_to_position(lim[:, 0])))
     with pytest.raises(ValueError, match="protocol must be one of"):
         cmd.quantise(M, 'paper9', lim[:, 0], 1.0)
+
+
+def test_link_positions_and_speed_any_shape():
+    pos = cmd.link_positions([[649.0, 650.0, 651.4], [-3.0, 1030.0, 1015.0]], 'paper8')
+    np.testing.assert_array_equal(pos, [[648, 652, 652], [0, 1016, 1016]])
+    pos = cmd.link_positions([649.4, 649.6, -3.0, 1030.0], 'full10')
+    np.testing.assert_array_equal(pos, [649, 650, 0, 1023])
+    unit = M.dynamixel.speed_unit_rad_s
+    assert cmd.link_speed(10 * unit, unit, 'paper8') == 12
+    assert cmd.link_speed(10 * unit, unit, 'full10') == 10
+    assert cmd.link_speed(-1.0, unit, 'paper8') == 0
+    with pytest.raises(ValueError, match='protocol must be one of'):
+        cmd.link_positions([512.0], 'paper9')

@@ -505,9 +505,9 @@ def plan(pattern, model=None, params=None, start_q=None) -> DrumPlan:
         return DrumPlan(names, np.zeros(0), np.zeros((0, 6)), tuple(strikes),
                         tuple(infeasible), offset, params)
     end = max(lines[a].go_home(0.0) for a in ARMS)
-    times = sorted(set(np.round(np.concatenate(
-        [lines['right'].t, lines['left'].t, np.arange(0.0, end, 0.02), [end]]), 6)))
-    t = np.array(times)
+    t = np.unique(np.concatenate([lines['right'].t, lines['left'].t,
+                                  np.arange(0.0, end, 0.02), [end]]))
+    t = t[np.concatenate([np.diff(t) > 1e-6, [True]])]     # the later of near-equal times
     q = np.concatenate([lines['right'].sample(t), lines['left'].sample(t)], -1)
     return DrumPlan(names, t, q, tuple(strikes), (), offset, params)
 

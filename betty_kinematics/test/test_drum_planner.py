@@ -1,0 +1,132 @@
+"""drum_planner: strikes through the IK, within the speed limits; infeasible notes reported."""
+import pathlib
+
+import numpy as np
+import pytest
+
+from betty_description import default
+import betty_kinematics as bk
+from betty_kinematics import drum_pattern as dp
+from betty_kinematics import drum_planner as pl
+from betty_kinematics import workspace
+
+M = default()
+KIT = M.drum_kit()
+PATTERNS = pathlib.Path(__file__).resolve().parent.parent / 'patterns'
+P = pl.StrikeParams()
+
+
+def grid(text):
+    return dp.parse_grid(text, kit=KIT)
+
+
+@pytest.fixture(scope='module')
+def rock():
+    return pl.plan(dp.load(PATTERNS / 'rock_beat_100.h2song'))
+
+
+def test_each_pad_has_a_strike_within_the_disc_clear_of_the_body():
+    geo = pl.reach()
+    for pad in KIT.pads:
+        arms = [a for a in pl.ARMS if geo[(a, pad.name)] is not None]
+        assert arms, f'no arm reaches {pad.name}'
+        for arm in arms:
+            g = geo[(arm, pad.name)]
+            off = np.hypot(g.point_m[0] - pad.center_xz_m[0], g.point_m[2] - pad.center_xz_m[1])
+            assert off <= P.pad_margin * pad.radius_m + 1e-9
+            assert g.point_m[1] == pytest.approx(pad.top_y_m)
+            assert g.declination_deg >= P.min_declination_deg
+            # the strike samples: IK round trip onto the vertical line above the point
+            tips = bk.fk(g.q_rad, arm)
+            assert np.allclose(tips[:, [0, 2]], g.point_m[[0, 2]], atol=1e-6)
+            lowest = tips[:, 1] - g.tip_offset_m
+            assert lowest.max() == pytest.approx(pad.top_y_m + P.raise_m, abs=1e-6)
+            assert lowest.min() == pytest.approx(pad.top_y_m - P.press_m, abs=1e-6)
+            assert workspace.clearance(g.q_rad, arm)['torso'].min() >= P.clearance_m
+    # the two arms' workspaces are disjoint at pad height: each pad belongs to one side
+    for pad in KIT.pads:
+        side = 'right' if pad.center_xz_m[1] > 0 else 'left'
+        assert geo[(side, pad.name)] is not None
+
+
+def test_rock_beat_every_note_planned_within_speed_limits(rock):
+    assert rock.ok, rock.report()
+    assert len(rock.strikes) == 48 and not rock.infeasible
+    assert pl.joint_speed_excess(rock) <= P.speed_fraction + 1e-9
+    assert np.all(np.diff(rock.t_s) > 0)
+    home = np.concatenate([M.arm_pose('home', 'right'), M.arm_pose('home', 'left')])
+    assert np.allclose(rock.q_rad[0], home) and np.allclose(rock.q_rad[-1], home)
+    assert list(rock.joint_names) == M.arm_joint_names('right') + M.arm_joint_names('left')
+
+
+def test_rock_beat_hand_crosses_the_pad_at_the_beat_minus_lead_going_down(rock):
+    geo = pl.reach()
+    for s in rock.strikes:
+        g = geo[(s.arm, s.pad)]
+        cols = slice(0, 3) if s.arm == 'right' else slice(3, 6)
+        t = s.t_s - P.lead_s
+        q = np.stack([np.interp([t - 1e-3, t, t + 1e-3], rock.t_s, rock.q_rad[:, j])
+                      for j in range(cols.start, cols.stop)], -1)
+        y = bk.fk(q, s.arm)[:, 1] - g.tip_offset_m
+        assert y[1] == pytest.approx(KIT.pad(s.pad).top_y_m, abs=5e-4)
+        assert (y[0] - y[2]) / 2e-3 == pytest.approx(P.strike_speed_m_s, rel=0.05)
+        assert s.t_s == pytest.approx(rock.offset_s + s.note.t_s)
+
+
+def test_simultaneous_notes_go_to_different_arms(rock):
+    by_time = {}
+    for s in rock.strikes:
+        by_time.setdefault(round(s.t_s, 6), []).append(s.arm)
+    assert any(len(a) == 2 for a in by_time.values())
+    assert all(len(set(a)) == len(a) for a in by_time.values())
+
+
+def test_fast_roll_is_reported_with_the_time_needed_never_dropped():
+    pattern = dp.load(PATTERNS / 'fast_roll.txt')
+    plan = pl.plan(pattern)
+    assert not plan.ok and len(plan.t_s) == 0
+    assert len(plan.strikes) + len(plan.infeasible) == len(pattern.notes)
+    for bad in plan.infeasible:
+        assert bad.reason == 'too_close'
+        assert bad.needed_s > bad.available_s
+        assert f'needs {bad.needed_s:.3f} s' in str(bad) and bad.note.source in str(bad)
+    # the cycle of one strike bounds what the snare arm can play
+    cycle = P.down_s + P.after_s
+    assert min(b.needed_s for b in plan.infeasible) >= cycle
+    assert 'cannot be played' in plan.report()
+
+
+def test_notes_just_far_enough_apart_are_playable_and_closer_ones_not():
+    plan = pl.plan(grid('bpm 60\nsnare x...\n'))
+    need = P.down_s + P.after_s + 2 * P.rest_s
+    ok_bpm = 60.0 / (need + 0.02)
+    assert pl.plan(grid(f'bpm {ok_bpm:.3f}\nsteps_per_beat 1\nsnare xxxx\n')).ok
+    too_fast = 60.0 / (need - 0.02)
+    bad = pl.plan(grid(f'bpm {too_fast:.3f}\nsteps_per_beat 1\nsnare xxxx\n'))
+    assert not bad.ok and [b.index for b in bad.infeasible] == [1, 3]
+    assert plan.ok
+
+
+def test_more_notes_at_once_than_hands():
+    plan = pl.plan(grid('bpm 100\nhihat x\ntom x\nsnare x\nkick x\n'))
+    assert not plan.ok
+    assert len(plan.strikes) == 2 and len(plan.infeasible) == 2
+    assert {s.arm for s in plan.strikes} == {'right', 'left'}
+    assert all(b.reason == 'too_many_at_once' for b in plan.infeasible)
+
+
+def test_a_pad_no_arm_reaches_is_reported():
+    pattern = dp.Pattern(100.0, 0.0, (dp.Note(0.0, 'cowbell', 0.8, 'cowbell', 'test'),),
+                         0.6, 'test')
+    plan = pl.plan(pattern)
+    assert not plan.ok and plan.infeasible[0].reason == 'unreachable'
+
+
+def test_start_pose_and_params_are_checked():
+    with pytest.raises(ValueError, match='start_q'):
+        pl.plan(grid('bpm 100\nkick x\n'), start_q=[0.0] * 5)
+    with pytest.raises(ValueError, match='strike_speed_m_s'):
+        pl.plan(grid('bpm 100\nkick x\n'), params=pl.StrikeParams(strike_speed_m_s=0.0))
+    start = np.concatenate([M.arm_pose('home', 'right'), M.arm_pose('home', 'left')]) + 0.05
+    plan = pl.plan(grid('bpm 100\nkick x\n'), start_q=start)
+    assert plan.ok and np.allclose(plan.q_rad[0], start)

@@ -1,6 +1,7 @@
 """`betty`: the command line of the main job.
 
     betty draw [IMAGE] [--out DIR] [--robot --port PORT] [--protocol full10|paper8]
+    betty track [PHOTO] [--out DIR] [--duration-s S] [--rate-hz HZ]   (visual servoing)
 """
 import argparse
 import sys
@@ -28,7 +29,26 @@ def build_parser() -> argparse.ArgumentParser:
                       help='0 = from the trajectory length')
     draw.add_argument('--link-timeout-s', type=float, default=5.0,
                       help='robot link down this long = exit 4')
+    add_track_parser(sub)
     return parser
+
+
+def add_track_parser(sub) -> None:
+    from betty_bringup import track
+    p = sub.add_parser('track', help='the head keeps a moving face in view (on the twin)')
+    p.add_argument('photo', nargs='?', help='photo on the sitter board (default: bundled face)')
+    p.add_argument('--out', default='out_track', help='output folder (default: out_track)')
+    p.add_argument('--duration-s', type=float, default=20.0, dest='duration_s',
+                   help='sim time to track for [s]')
+    p.add_argument('--rate-hz', type=float, default=15.0, dest='rate_hz',
+                   help='head camera frame rate, sim time [Hz]')
+    p.add_argument('--gain-per-s', type=float, default=3.0, dest='gain_per_s')
+    p.add_argument('--deadband-frac', type=float, default=0.02, dest='deadband_frac')
+    p.add_argument('--max-rate-rad-s', type=float, default=1.0, dest='max_rate_rad_s')
+    p.add_argument('--lost-timeout-s', type=float, default=2.0, dest='lost_timeout_s')
+    p.add_argument('--bound', type=float, default=track.SETTLE_BAND,
+                   help='settled = centre error below this fraction of the image width')
+    p.add_argument('--start-timeout-s', type=float, default=60.0, dest='start_timeout_s')
 
 
 def main(argv=None) -> int:
@@ -50,6 +70,14 @@ def main(argv=None) -> int:
         if code == 0:
             print(f'betty draw: wrote {args.out}/edges.png plan.svg drawing.png render.png '
                   f'report.json', file=sys.stderr)
+        return code
+    if args.command == 'track':
+        from betty_bringup import track
+        code, reason = track.run(args)
+        print(f'betty track: exit {code}: {reason}', file=sys.stderr)
+        if code in (0, 3):
+            print(f'betty track: wrote {args.out}/contact_sheet.png track_plot.png track.json',
+                  file=sys.stderr)
         return code
     return report.EXIT_BAD_ARGUMENTS
 

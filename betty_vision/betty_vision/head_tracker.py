@@ -36,6 +36,7 @@ import numpy as np
 
 JOINTS = ('head_pan', 'head_tilt')
 IMAGE_TO_JOINT_SIGN = np.array([-1.0, -1.0])     # S: (u, v) error -> (pan, tilt) direction
+HOME_TOLERANCE_RAD = 0.01   # at home within two AX-12 position units (servo sag is not a move)
 
 TRACKING = 'tracking'      # a face is seen; the head moves toward it (or rests in the deadband)
 HOLD = 'hold'              # no face since less than lost_timeout_s: the head holds still
@@ -148,7 +149,8 @@ class HeadTracker:
                              self.limits_rad[:, 0], self.limits_rad[:, 1])
         self.last_t_s = None
         self.seen_s = None              # last face seen (or first frame) [s]
-        self.mode = HOME if np.allclose(self.q_rad, self.home_rad) else HOLD
+        self.mode = HOME if np.all(np.abs(self.q_rad - self.home_rad)
+                                   <= HOME_TOLERANCE_RAD) else HOLD
 
     def set_position(self, q_rad) -> None:
         """Take the measured head position (2,) [rad] as the command, keeping the clock (before
@@ -187,7 +189,7 @@ class HeadTracker:
             self.q_rad, at_limit = self._limit(self.q_rad + dq)
             self.mode = TRACKING
         else:
-            at_home = bool(np.allclose(self.q_rad, self.home_rad, atol=1e-9))
+            at_home = bool(np.all(np.abs(self.q_rad - self.home_rad) <= HOME_TOLERANCE_RAD))
             if t_s - self.seen_s < cfg.lost_timeout_s:
                 self.mode = HOME if at_home else HOLD
             elif not at_home:

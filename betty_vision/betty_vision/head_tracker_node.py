@@ -37,6 +37,7 @@ from betty_vision import image_msg
 from betty_vision import middleware
 
 DIAG_NAME = 'head_tracker_node: tracking'
+CLOCK_JUMP_S = 0.0          # a frame older than the last: the camera's clock was reset
 CONFIG = head_tracker.TrackerConfig()
 PARAMS = {
     'gain_per_s': (CONFIG.gain_per_s, 'IBVS gain [1/s]: joint speed per rad of image error'),
@@ -71,6 +72,7 @@ class HeadTrackerNode(Node):
 
         self.counts = {'frames': 0, 'faces': 0, 'commands': 0, 'rejected': 0}
         self.commanded = False
+        self.measured_q = None
         self.last_frame_wall = None
         self.last_status = (diagnostics.OK, 'waiting for images on /camera/image_raw', {})
         self.command_pub = self.create_publisher(JointState, '/betty/joint_command', 10)
@@ -102,16 +104,24 @@ class HeadTrackerNode(Node):
 
     # -- inputs ---------------------------------------------------------------------------
     def _on_joint_states(self, msg):
-        if self.commanded:
-            return
         pos = dict(zip(msg.name, msg.position))
         if all(n in pos for n in head_tracker.JOINTS):
-            self.tracker.set_position([pos[n] for n in head_tracker.JOINTS])
+            self.measured_q = [pos[n] for n in head_tracker.JOINTS]
+            if not self.commanded:
+                self.tracker.set_position(self.measured_q)
 
     def _on_image(self, msg):
         self.counts['frames'] += 1
         self.last_frame_wall = time.monotonic()
         stamp_s = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        last = self.tracker.last_t_s
+        if last is not None and stamp_s < last - CLOCK_JUMP_S:
+            # the camera's clock went back (a twin reset): start over from where the head is
+            self.get_logger().info(f'camera clock jumped back from {last:.3f} s to '
+                                   f'{stamp_s:.3f} s: tracker restarted')
+            self.tracker.reset(self.measured_q if self.measured_q is not None
+                               else self.tracker.home_rad)
+            self.commanded = False
         try:
             gray = image_msg.to_gray8(msg)
             cam = self.tracker.camera
@@ -139,10 +149,10 @@ class HeadTrackerNode(Node):
                   'error_y_px': '' if step.error_px is None else f'{step.error_px[1]:.2f}',
                   'error_frac': '' if step.error_frac is None else f'{step.error_frac:.4f}',
                   'pan_cmd_rad': f'{step.q_rad[0]:.5f}', 'tilt_cmd_rad': f'{step.q_rad[1]:.5f}',
-                  'at_limit': step.at_limit, 'detect_s': f'{detect_s:.4f}',
+                  'moved': step.moved, 'at_limit': step.at_limit, 'detect_s': f'{detect_s:.4f}',
                   'process_s': f'{time.monotonic() - self.last_frame_wall:.4f}'}
         text = (f'{step.mode}: face {box} error {step.error_frac:.3f} of the width'
-                if box is not None else f'{step.mode}: no face')
+                if step.error_frac is not None else f'{step.mode}: no face')
         self._report(diagnostics.OK, text, values)
 
     def _command(self, q_rad):

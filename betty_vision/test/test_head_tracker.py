@@ -203,3 +203,11 @@ def test_closed_loop_settles_on_a_still_face_and_follows_a_moving_one():
     # steady lag of a first-order loop: peak target speed / gain (0.196 rad/s / 3 = 0.065 rad)
     assert errs[ts > 2.0].max() < 0.1
     assert errs[ts > 2.0].max() > 0.01           # it lags: the loop is not a copy of the target
+
+
+def test_a_head_sagging_within_the_home_tolerance_is_not_moved():
+    ctl = tracker(lost_timeout_s=0.5)
+    ctl.reset([0.0, -0.5 * ht.HOME_TOLERANCE_RAD])      # the servo's sag under gravity
+    for k in range(20):
+        step = ctl.update(0.1 * k, None)
+        assert not step.moved and step.mode == ht.HOME

@@ -68,6 +68,17 @@ def test_a_face_right_of_centre_pans_the_head_right(make_rig, astronaut, make_fr
     assert values['mode'] == 'tracking' and float(values['error_x_px']) > 50
 
 
+def test_a_camera_clock_reset_restarts_the_tracker(make_rig, astronaut, make_frame):
+    rig = make_rig(HeadTrackerNode)
+    probe = Probe(rig)
+    frame = shifted(make_frame(astronaut, scale=0.8), 150)
+    for t_s in (20.0, 20.1, 0.2, 0.3):                        # the twin was reset after 20.1
+        probe.send(frame, t_s)
+    modes = [kv.value for s in probe.statuses() for kv in s.values if kv.key == 'mode']
+    assert modes[-2:] == ['tracking', 'tracking'] and 'ignored' not in modes
+    assert rig.spin_until(lambda: len(probe.commands) >= 2)
+
+
 def test_a_photo_without_a_face_leaves_the_head_still(make_rig, coffee, make_frame):
     rig = make_rig(HeadTrackerNode, lost_timeout_s=30.0)
     probe = Probe(rig)

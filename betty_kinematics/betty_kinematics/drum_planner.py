@@ -43,6 +43,7 @@ from betty_kinematics.kinematics import jacobian
 
 ARMS = ('right', 'left')
 SIDE = {'right': 1.0, 'left': -1.0}
+APPROACH_M = 0.05            # first approach / last retreat: this high over the raise point
 SAME_TIME_S = 0.001          # notes closer than this are played together
 SPEED_SAFETY = 0.9           # strike points need joint speeds <= this x the limit
 _GRID = 15                   # candidate strike points per pad: a 15 x 15 grid on the disc
@@ -333,8 +334,12 @@ class _ArmTimeline:
         kit, p = self.kit, self.kit.params
         if self.last_geo is geo:
             return []
-        if self.last_geo is None:
-            return [(geo.q_raise, kit.move_s(self.arm, self.q_now, geo.q_raise))]
+        if self.last_geo is None:        # from the start pose: come down from high above
+            high = self._above(geo, self.q_now)
+            if high is None:
+                return [(geo.q_raise, kit.move_s(self.arm, self.q_now, geo.q_raise))]
+            return [(high, kit.move_s(self.arm, self.q_now, high)),
+                    (geo.q_raise, kit.move_s(self.arm, high, geo.q_raise))]
         a, b = self.last_geo, geo
         top = max(a.point_m[1] + a.tip_offset_m, b.point_m[1] + b.tip_offset_m) \
             + p.raise_m + p.travel_lift_m
@@ -345,6 +350,15 @@ class _ArmTimeline:
             return [(geo.q_raise, kit.move_s(self.arm, self.q_now, geo.q_raise))]
         return [(sol.q, kit.move_s(self.arm, self.q_now, sol.q)),
                 (geo.q_raise, kit.move_s(self.arm, sol.q, geo.q_raise))]
+
+    def _above(self, geo, q_ref):
+        """Joint angles with the hand APPROACH_M above geo's raise point, or None."""
+        p = self.kit.params
+        point = geo.point_m + [0.0, geo.tip_offset_m + p.raise_m + APPROACH_M, 0.0]
+        sol = ik(point, arm=self.arm, q_prev=q_ref, model=self.kit.model)
+        if not sol.ok or not _clear(sol.q, self.arm, self.kit.model, p):
+            return None
+        return sol.q
 
     def needed_s(self, geo):
         """Time from this arm's last strike (free_s) to its next beat on geo's pad."""
@@ -375,14 +389,23 @@ class _ArmTimeline:
         self.last_cross_s = t_cross
         self.last_geo = geo
 
-    def go_home(self, t_end):
+    def go_home(self):
+        """Up from the last pad, then home; returns the time the arm is home."""
         kit, p = self.kit, self.kit.params
-        d = kit.move_s(self.arm, self.q_now, kit.home[self.arm])
-        self.t.append(self.free_s + p.rest_s)
-        self.q.append(self.q_now.copy())
-        self.t.append(self.free_s + p.rest_s + d)
-        self.q.append(kit.home[self.arm].copy())
-        return self.t[-1]
+        legs = [kit.home[self.arm]]
+        if self.last_geo is not None:
+            high = self._above(self.last_geo, self.q_now)
+            if high is not None:
+                legs.insert(0, high)
+        t = self.free_s
+        for q in legs:
+            t += p.rest_s
+            self.t.append(t)
+            self.q.append(self.q_now.copy())
+            t += kit.move_s(self.arm, self.q_now, q)
+            self.t.append(t)
+            self.q.append(np.array(q, float))
+        return t
 
     def sample(self, t):
         tt = np.array(self.t)
@@ -504,7 +527,7 @@ def plan(pattern, model=None, params=None, start_q=None) -> DrumPlan:
     if infeasible:
         return DrumPlan(names, np.zeros(0), np.zeros((0, 6)), tuple(strikes),
                         tuple(infeasible), offset, params)
-    end = max(lines[a].go_home(0.0) for a in ARMS)
+    end = max(lines[a].go_home() for a in ARMS)
     t = np.unique(np.concatenate([lines['right'].t, lines['left'].t,
                                   np.arange(0.0, end, 0.02), [end]]))
     t = t[np.concatenate([np.diff(t) > 1e-6, [True]])]     # the later of near-equal times

@@ -34,6 +34,7 @@ setup(
     entry_points={
         'console_scripts': [
             'ik_node = betty_kinematics.ik_node:main',
+            'drum_node = betty_kinematics.drum_node:main',
         ],
     },
 )

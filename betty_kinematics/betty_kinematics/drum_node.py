@@ -1,0 +1,261 @@
+"""drum_node: a drum pattern -> one joint trajectory of both arms that plays it.
+
+Subscribes /betty/drum_pattern (std_msgs/String, reliable): either a path to a pattern file
+(one line, no '<': ``.h2song`` Hydrogen XML or the text grid) or the pattern itself (XML or
+grid text); and /joint_states (the start pose). For a playable pattern it publishes, in this
+order, /betty/drum_plan (std_msgs/String, JSON: every planned note with its beat time on the
+trajectory's clock, pad, arm and planned speed) and /betty/joint_trajectory
+(trajectory_msgs/JointTrajectory, reliable: the six arm joints, right then left, positions
+only, header stamp 0 = start on receipt), plus an OK status on /diagnostics. A pattern that
+cannot be read or has notes too close together for the arm that must play them is rejected
+whole, before anything is published: an ERROR status on /diagnostics naming the file and
+place, or every infeasible note with the time it needs and the time it has, and
+/betty/drum_plan with ``"ok": false`` and the same list.
+Thin ROS adapter: the maths is betty_kinematics.drum_pattern and drum_planner.
+"""
+import dataclasses
+import json
+import math
+import pathlib
+import signal
+
+from builtin_interfaces.msg import Duration
+from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import KeyValue
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import SetParametersResult
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.qos import ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+from betty_description import default
+from betty_kinematics import drum_pattern
+from betty_kinematics import drum_planner
+
+STATUS_NAME = 'drum_node: pattern'
+HARDWARE_ID = 'betty_arms'
+PATTERN_TOPIC = '/betty/drum_pattern'
+PLAN_TOPIC = '/betty/drum_plan'
+# parameter -> (description, lower bound (exclusive, or inclusive when 0 is allowed), upper)
+PARAMETERS = {
+    'raise_m': ('hand height above the pad before and after a strike [m]', 0.0, 0.1),
+    'strike_speed_m_s': ('downward hand speed at the pad [m/s]', 0.0, 2.0),
+    'press_m': ('goal depth below the pad surface [m]', 0.0, 0.03),
+    'dwell_s': ('time the goal stays below the surface [s]', None, 0.2),
+    'lead_s': ('the goal crosses the surface this long before the beat [s]', None, 0.3),
+    'speed_fraction': ("fraction of each servo's no-load speed", 0.0, 1.0),
+    'travel_lift_m': ('via point above both raise points between pads [m]', None, 0.1),
+    'min_declination_deg': ('forearm below horizontal at the pad [deg]', None, 80.0),
+    'pad_margin': ('strike points within this fraction of the pad radius', 0.0, 1.0),
+    'rest_s': ('pause between two motions of one arm [s]', None, 0.5),
+    'sample_dt_s': ('IK sample spacing along a strike [s]', 0.0, 0.05),
+    'lead_in_s': ('extra time before the first note [s]', None, 10.0),
+    'clearance_m': ('arm links from torso, board and other pads [m]', None, 0.05),
+}
+
+
+def check_parameter(name, value):
+    """None if `value` is fine for parameter `name`, else the reason (no side effects)."""
+    if name == 'start_from_joint_states':
+        return None if isinstance(value, bool) else f'{name} must be a bool, got {value!r}'
+    if name == 'instrument_map':
+        try:
+            parse_mapping([e for e in value if e])
+        except ValueError as exc:
+            return str(exc)
+        return None
+    if name not in PARAMETERS:
+        return None
+    _, lo, hi = PARAMETERS[name]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not math.isfinite(value):
+        return f'{name} must be a finite number, got {value!r}'
+    if (lo is None and not 0.0 <= value <= hi) or (lo is not None and not lo < value <= hi):
+        bounds = f'[0, {hi}]' if lo is None else f'({lo}, {hi}]'
+        return f'{name} must be in {bounds}, got {value!r}'
+    return None
+
+
+def parse_mapping(entries) -> dict:
+    """['Cowbell=snare', '9=kick'] -> {'Cowbell': 'snare', 9: 'kick'} (instrument name or
+    Hydrogen id -> pad); ValueError naming a bad entry."""
+    out = {}
+    for entry in entries or []:
+        if not isinstance(entry, str) or entry.count('=') != 1:
+            raise ValueError(f"instrument_map entry {entry!r}: expected 'INSTRUMENT=PAD'")
+        key, pad = (s.strip() for s in entry.split('='))
+        if not key or not pad:
+            raise ValueError(f"instrument_map entry {entry!r}: expected 'INSTRUMENT=PAD'")
+        out[int(key) if key.isdigit() else key] = pad
+    return out
+
+
+def read_request(text: str, kit, mapping):
+    """The pattern a /betty/drum_pattern message asks for (a file path or the pattern)."""
+    stripped = text.strip()
+    if stripped and '\n' not in stripped and not stripped.startswith('<') \
+            and not stripped.lower().startswith('bpm'):
+        return drum_pattern.load(pathlib.Path(stripped).expanduser(), kit, mapping)
+    return drum_pattern.parse(text, kit, mapping, '<message>')
+
+
+def plan_json(pattern, plan) -> str:
+    return json.dumps({
+        'ok': plan.ok, 'source': pattern.source, 'bpm': pattern.bpm, 'swing': pattern.swing,
+        'offset_s': plan.offset_s, 'lead_s': plan.params.lead_s,
+        'duration_s': plan.duration_s, 'joint_names': list(plan.joint_names),
+        'notes': [{'index': s.index, 't_s': round(s.t_s, 6), 'pattern_t_s': s.note.t_s,
+                   'pad': s.pad, 'arm': s.arm, 'speed_m_s': s.speed_m_s,
+                   'velocity': s.note.velocity, 'instrument': s.note.instrument,
+                   'source': s.note.source,
+                   'point_m': [round(float(v), 5) for v in s.point_m]}
+                  for s in plan.strikes],
+        'infeasible': [{'index': b.index, 'pattern_t_s': b.note.t_s, 'pad': b.note.pad,
+                        'reason': b.reason, 'needed_s': _finite(b.needed_s),
+                        'available_s': _finite(b.available_s), 'source': b.note.source,
+                        'message': str(b)} for b in plan.infeasible]})
+
+
+def _finite(x):
+    return round(float(x), 6) if math.isfinite(x) else None
+
+
+class DrumNode(Node):
+
+    def __init__(self, **node_kwargs):
+        super().__init__('drum_node', **node_kwargs)
+        defaults = drum_planner.StrikeParams()
+        for name, (text, _, _) in PARAMETERS.items():
+            self.declare_parameter(name, float(getattr(defaults, name)),
+                                   ParameterDescriptor(description=text))
+        self.declare_parameter('start_from_joint_states', True, ParameterDescriptor(
+            description='start from the last /joint_states pose (else from pose home)'))
+        self.declare_parameter('instrument_map', [''], ParameterDescriptor(
+            description="extra instrument -> pad mapping, entries 'NAME=pad' or 'ID=pad'"))
+        for name in list(PARAMETERS) + ['start_from_joint_states', 'instrument_map']:
+            error = check_parameter(name, self.get_parameter(name).value)
+            if error:
+                raise ValueError(error)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.model = default()
+        self.kit = self.model.drum_kit()
+        self.joint_names = (self.model.arm_joint_names('right')
+                            + self.model.arm_joint_names('left'))
+        self._q_now = None
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.traj_pub = self.create_publisher(JointTrajectory, '/betty/joint_trajectory',
+                                              reliable)
+        self.plan_pub = self.create_publisher(String, PLAN_TOPIC, reliable)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(String, PATTERN_TOPIC, self._on_pattern, reliable)
+        self.create_subscription(JointState, '/joint_states', self._on_joint_states, 10)
+        self.get_logger().info(f'ready: {PATTERN_TOPIC} -> /betty/joint_trajectory, pads '
+                               f'{", ".join(self.kit.pad_names)}')
+
+    # -- parameters ------------------------------------------------------------------------
+    def _on_set_parameters(self, params):
+        for p in params:
+            error = check_parameter(p.name, p.value)
+            if error:
+                return SetParametersResult(successful=False, reason=error)
+        return SetParametersResult(successful=True)
+
+    def strike_params(self) -> drum_planner.StrikeParams:
+        return drum_planner.StrikeParams(**{
+            f.name: float(self.get_parameter(f.name).value)
+            for f in dataclasses.fields(drum_planner.StrikeParams)})
+
+    def mapping(self) -> dict:
+        return parse_mapping([e for e in self.get_parameter('instrument_map').value if e])
+
+    # -- callbacks ---------------------------------------------------------------------------
+    def _on_joint_states(self, msg: JointState):
+        index = {n: i for i, n in enumerate(msg.name)}
+        if all(n in index for n in self.joint_names) and len(msg.position) == len(msg.name):
+            q = np.array([msg.position[index[n]] for n in self.joint_names], dtype=float)
+            if np.isfinite(q).all():
+                self._q_now = q
+
+    def _on_pattern(self, msg: String):
+        try:
+            pattern = read_request(msg.data, self.kit, self.mapping())
+        except drum_pattern.PatternError as err:
+            self._reject(f'pattern rejected: {err}', {'reason': 'bad_pattern',
+                                                      'error': str(err)})
+            return
+        start = self._q_now if self.get_parameter('start_from_joint_states').value else None
+        plan = drum_planner.plan(pattern, self.model, self.strike_params(), start_q=start)
+        if not plan.ok:
+            self.plan_pub.publish(String(data=plan_json(pattern, plan)))
+            first = plan.infeasible[0]
+            self._reject(f'pattern rejected, nothing played: {plan.report()}', {
+                'reason': 'infeasible_notes', 'source': pattern.source,
+                'infeasible': len(plan.infeasible), 'notes': len(pattern.notes),
+                'first_note': first.index, 'first_needed_s': _finite(first.needed_s),
+                'first_available_s': _finite(first.available_s)})
+            return
+        self.plan_pub.publish(String(data=plan_json(pattern, plan)))
+        self.traj_pub.publish(self._to_msg(plan))
+        self._q_now = plan.q_rad[-1].copy()
+        text = f'{pattern.source}: {plan.report()}'
+        self.get_logger().info(text)
+        self._diagnose(DiagnosticStatus.OK, text, {
+            'source': pattern.source, 'notes': len(plan.strikes), 'bpm': pattern.bpm,
+            'swing': pattern.swing, 'points': len(plan.t_s),
+            'duration_s': f'{plan.duration_s:.3f}', 'offset_s': f'{plan.offset_s:.3f}'})
+
+    def _reject(self, text, values):
+        self.get_logger().error(text)
+        self._diagnose(DiagnosticStatus.ERROR, text, values)
+
+    def _diagnose(self, level, message, values):
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [DiagnosticStatus(
+            level=level, name=STATUS_NAME, message=message, hardware_id=HARDWARE_ID,
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])]
+        self.diag_pub.publish(arr)
+
+    def _to_msg(self, plan) -> JointTrajectory:
+        msg = JointTrajectory()
+        msg.header.frame_id = 'torso'
+        msg.joint_names = list(plan.joint_names)
+        ns = np.round(plan.t_s * 1e9).astype(np.int64)
+        positions = plan.q_rad.tolist()
+        points = []
+        for k in range(len(plan.t_s)):
+            sec, nanosec = divmod(int(ns[k]), 1_000_000_000)
+            points.append(JointTrajectoryPoint(
+                positions=positions[k], time_from_start=Duration(sec=sec, nanosec=nanosec)))
+        msg.points = points
+        return msg
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = DrumNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        # a second SIGINT (Ctrl-C twice, or a supervisor that signals again) must not
+        # interrupt the clean-up and turn a clean exit into a traceback
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

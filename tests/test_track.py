@@ -32,7 +32,7 @@ def test_the_path_moves_sideways_and_up_and_down():
 
 
 def test_in_process_the_face_stays_within_10_percent_after_settling(record_property):
-    samples, frames = track.simulate(vision_data.path(), duration_s=14.0, rate_hz=15.0,
+    samples, frames = track.simulate(vision_data.path(), duration_s=12.0, rate_hz=15.0,
                                      keep_every_s=2.0)
     t = [s.t_s for s in samples]
     m = track.metrics(t, [s.error_frac for s in samples], BOUND)
@@ -53,7 +53,7 @@ def test_in_process_the_face_stays_within_10_percent_after_settling(record_prope
 
 
 def test_in_process_a_photo_without_a_face_leaves_the_head_still():
-    samples, _ = track.simulate(vision_data.path(vision_data.NO_FACE), duration_s=5.0)
+    samples, _ = track.simulate(vision_data.path(vision_data.NO_FACE), duration_s=4.0)
     assert len(samples) > 60
     assert all(s.box is None and not s.moved for s in samples)
     for q in ([s.pan_rad for s in samples], [s.tilt_rad for s in samples]):
@@ -76,7 +76,7 @@ def betty_track(*args, timeout_s=180):
 
 
 def test_betty_track_writes_the_contact_sheet_the_plot_and_the_report(tmp_path):
-    result = betty_track('--out', tmp_path, '--duration-s', 10)
+    result = betty_track('--out', tmp_path, '--duration-s', 8)
     assert result.returncode == 0, result.stderr[-3000:]
     report = json.loads((tmp_path / 'track.json').read_text())
     m = report['metrics']

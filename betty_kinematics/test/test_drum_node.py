@@ -1,0 +1,185 @@
+"""drum_node in-process (topics, rejection before publishing, parameters) and as a process."""
+import json
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+from betty_kinematics.drum_node import PATTERN_TOPIC
+from betty_kinematics.drum_node import PLAN_TOPIC
+from betty_kinematics.drum_node import STATUS_NAME
+from betty_kinematics.drum_node import DrumNode
+from betty_kinematics.drum_node import parse_mapping
+from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticStatus
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from rclpy.qos import ReliabilityPolicy
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+
+from betty_description import default
+import betty_kinematics as bk
+
+M = default()
+PATTERNS = pathlib.Path(__file__).resolve().parent.parent / 'patterns'
+
+
+@pytest.fixture(scope='module')
+def ros():
+    rclpy.init()
+    yield
+    rclpy.shutdown()
+
+
+class Rig:
+    """The node under test and a probe node that feeds and records its topics."""
+
+    def __init__(self, **params):
+        self.node = DrumNode(parameter_overrides=[Parameter(k, value=v)
+                                                  for k, v in params.items()])
+        self.probe = rclpy.create_node('drum_probe')
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.events = []            # ('traj' | 'plan' | 'diag', msg) in arrival order
+        self.probe.create_subscription(JointTrajectory, '/betty/joint_trajectory',
+                                       lambda m: self.events.append(('traj', m)), reliable)
+        self.probe.create_subscription(String, PLAN_TOPIC,
+                                       lambda m: self.events.append(('plan', m)), reliable)
+        self.probe.create_subscription(DiagnosticArray, '/diagnostics',
+                                       lambda m: self.events.append(('diag', m)), 10)
+        self.pub = self.probe.create_publisher(String, PATTERN_TOPIC, reliable)
+        self.ex = SingleThreadedExecutor()
+        self.ex.add_node(self.node)
+        self.ex.add_node(self.probe)
+        assert self.spin_until(lambda: self.pub.get_subscription_count() > 0)
+
+    def spin_until(self, cond, timeout_s=10.0):
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if cond():
+                return True
+            self.ex.spin_once(timeout_sec=0.02)
+        return cond()
+
+    def of(self, kind):
+        return [m for k, m in self.events if k == kind]
+
+    def statuses(self):
+        return [s for arr in self.of('diag') for s in arr.status if s.name == STATUS_NAME]
+
+    def close(self):
+        self.ex.shutdown()
+        self.node.destroy_node()
+        self.probe.destroy_node()
+
+
+@pytest.fixture
+def rig(ros):
+    r = Rig(start_from_joint_states=False)
+    yield r
+    r.close()
+
+
+def test_pattern_file_becomes_one_trajectory_of_both_arms(rig):
+    rig.pub.publish(String(data=str(PATTERNS / 'rock_beat_100.h2song')))
+    assert rig.spin_until(lambda: rig.of('traj') and rig.of('plan') and rig.statuses())
+    msg = rig.of('traj')[0]
+    assert list(msg.joint_names) == M.arm_joint_names('right') + M.arm_joint_names('left')
+    q = np.array([p.positions for p in msg.points])
+    t = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec
+                  for p in msg.points])
+    assert q.shape[1] == 6 and t[0] == 0.0 and (np.diff(t) > 0).all()
+    speed = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
+    assert (speed <= M.max_speeds_rad_s(list(msg.joint_names)) * (1 + 1e-6)).all()
+    # the plan names every note with its beat on the trajectory's clock
+    plan = json.loads(rig.of('plan')[0].data)
+    assert plan['ok'] and plan['bpm'] == 100 and len(plan['notes']) == 48
+    lead = plan['lead_s']
+    for note in plan['notes']:
+        assert note['t_s'] == pytest.approx(plan['offset_s'] + note['pattern_t_s'])
+        cols = slice(0, 3) if note['arm'] == 'right' else slice(3, 6)
+        qk = [np.interp(note['t_s'] - lead, t, q[:, j]) for j in range(cols.start, cols.stop)]
+        xz = bk.fk(np.array(qk), note['arm'])[[0, 2]]
+        assert np.allclose(xz, np.array(note['point_m'])[[0, 2]], atol=1e-3)
+    assert rig.statuses()[-1].level == DiagnosticStatus.OK
+
+
+def test_text_grid_in_the_message_itself(rig):
+    rig.pub.publish(String(data='bpm 90\nkick x...\nhihat x.x.\n'))
+    assert rig.spin_until(lambda: rig.of('traj') and rig.of('plan'))
+    plan = json.loads(rig.of('plan')[0].data)
+    assert sorted(n['pad'] for n in plan['notes']) == ['hihat', 'hihat', 'kick']
+
+
+def test_unplayable_roll_is_reported_and_nothing_is_played(rig):
+    rig.pub.publish(String(data=str(PATTERNS / 'fast_roll.txt')))
+    assert rig.spin_until(lambda: rig.statuses())
+    rig.spin_until(lambda: False, timeout_s=0.3)
+    assert not rig.of('traj')
+    status = rig.statuses()[-1]
+    assert status.level == DiagnosticStatus.ERROR
+    assert 'too close' in status.message and 'needs' in status.message
+    values = {kv.key: kv.value for kv in status.values}
+    assert values['reason'] == 'infeasible_notes' and int(values['infeasible']) > 0
+    assert float(values['first_needed_s']) > float(values['first_available_s'])
+    plan = json.loads(rig.of('plan')[0].data)
+    assert not plan['ok'] and len(plan['infeasible']) == int(values['infeasible'])
+    assert len(plan['infeasible']) + len(plan['notes']) == 16
+
+
+@pytest.mark.parametrize('data, words', [
+    ('/no/such/pattern.h2song', 'cannot read'),
+    ('bpm 1000\nkick x\n', 'impossible tempo'),
+    ('<song><bpm>100</bpm>', 'bad XML at line 1'),
+    ('bpm 100\ncowbell x\n', 'unknown instrument "cowbell"'),
+])
+def test_bad_patterns_are_rejected_naming_the_place(rig, data, words):
+    rig.pub.publish(String(data=data))
+    assert rig.spin_until(lambda: rig.statuses())
+    status = rig.statuses()[-1]
+    assert status.level == DiagnosticStatus.ERROR and words in status.message
+    assert not rig.of('traj') and not rig.of('plan')
+
+
+def test_instrument_map_parameter(ros):
+    r = Rig(start_from_joint_states=False, instrument_map=['Cowbell=snare'])
+    try:
+        r.pub.publish(String(data='bpm 100\ncowbell x\n'))
+        assert r.spin_until(lambda: r.of('plan'))
+        assert json.loads(r.of('plan')[0].data)['notes'][0]['pad'] == 'snare'
+        result = r.node.set_parameters([Parameter('strike_speed_m_s', value=-1.0)])
+        assert not result[0].successful and 'strike_speed_m_s' in result[0].reason
+        result = r.node.set_parameters([Parameter('instrument_map', value=['oops'])])
+        assert not result[0].successful
+    finally:
+        r.close()
+    assert parse_mapping(['9=kick', 'Tom Low = tom']) == {9: 'kick', 'Tom Low': 'tom'}
+
+
+def test_process_exits_zero_on_sigint(tmp_path):
+    log = tmp_path / 'drum_node.log'
+    with open(log, 'w') as out:
+        proc = subprocess.Popen([sys.executable, '-m', 'betty_kinematics.drum_node'],
+                                stdout=out, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and 'ready' not in log.read_text():
+            assert proc.poll() is None, log.read_text()
+            time.sleep(0.05)
+        assert 'ready' in log.read_text(), log.read_text()
+        proc.send_signal(signal.SIGINT)
+        t0 = time.monotonic()
+        time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)       # a second one during clean-up
+        rc = proc.wait(timeout=5.0)
+        assert rc == 0, log.read_text()
+        assert time.monotonic() - t0 < 5.0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

@@ -62,15 +62,7 @@ void queue_lin_init(queue_lin_t *q, uint8_t *buf, uint8_t size)
 
 bool queue_lin_put(queue_lin_t *q, uint8_t byte)
 {
-    uint8_t rear = q->rear;
-
-    if (rear >= q->size) {
-        q->overflows++;
-        return false;
-    }
-    q->buf[rear] = byte;
-    q->rear = (uint8_t)(rear + 1u);
-    return true;
+    return queue_lin_put_inline(q, byte);
 }
 
 bool queue_lin_get(queue_lin_t *q, uint8_t *out)

@@ -86,10 +86,12 @@ void queue_lin_reset(queue_lin_t *q);                           /* producer, con
 /* Overflows since *seen (mod 256) for a counter read now; updates *seen. Any side. */
 uint8_t queue_overflow_delta(volatile const uint8_t *counter, uint8_t *seen);
 
-/* The put and get of the interrupt handlers, always inlined: a call from an ISR makes
- * gcc save every call-clobbered register as well (about 60 cycles more per byte, enough
- * for the bus interrupts at 1 Mbps to keep the CPU busy and the PC-link RX interrupt
- * waiting for a whole packet). Same contract as the functions above, which use them. */
+/* Put and get, always inlined, for the interrupt handlers and the per-byte loops on a
+ * command's way to the bus: a call from an ISR makes gcc save every call-clobbered
+ * register as well (about 60 cycles more per byte, enough for the bus interrupts at
+ * 1 Mbps to keep the CPU busy and the PC-link RX interrupt waiting for a whole packet),
+ * and a call per byte costs ~25 cycles in a task. Same contract as the functions above,
+ * which use them. */
 #define QUEUE_INLINE static inline __attribute__((always_inline))
 
 QUEUE_INLINE bool queue_ring_put_inline(queue_ring_t *q, uint8_t byte)
@@ -114,6 +116,19 @@ QUEUE_INLINE bool queue_ring_get_inline(queue_ring_t *q, uint8_t *out)
     }
     *out = q->buf[tail & q->mask];
     q->tail = (uint8_t)(tail + 1u);   /* release the slot after the byte is read */
+    return true;
+}
+
+QUEUE_INLINE bool queue_lin_put_inline(queue_lin_t *q, uint8_t byte)
+{
+    uint8_t rear = q->rear;
+
+    if (rear >= q->size) {
+        q->overflows++;
+        return false;
+    }
+    q->buf[rear] = byte;
+    q->rear = (uint8_t)(rear + 1u);
     return true;
 }
 

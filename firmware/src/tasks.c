@@ -38,14 +38,15 @@ static volatile uint16_t kernel_bad_modes;            /* KERNEL frames with a ba
 
 /* -- per task --------------------------------------------------------------------------- */
 static proto_decoder_t pc_dec;
+static volatile uint8_t pc_wake_need;                 /* P: PC task, C: idle task */
 static uint32_t idle_last_toggle;
 
 enum { SERVO_WAIT_GOAL, SERVO_WAIT_BUS, SERVO_WAIT_TX };
-static uint8_t servo_state;
+static volatile uint8_t servo_state;                  /* read by the idle task too */
 static proto_sync_t servo_goal;
 
 enum { TQ_WAIT_ROOM, TQ_WAIT_BUS, TQ_WAIT_TX, TQ_WAIT_REPLY, TQ_FINISH };
-static uint8_t tq_state;
+static volatile uint8_t tq_state;                     /* read by the idle task too */
 static uint8_t tq_servo;                              /* index 0..9 being read */
 static uint32_t tq_round_start;
 static uint32_t tq_sent_at;
@@ -103,7 +104,7 @@ static void bus_send(const uint8_t *bytes, uint8_t n)
 {
     queue_lin_reset(&tasks_bus_tx);
     for (uint8_t i = 0; i < n; i++) {
-        queue_lin_put(&tasks_bus_tx, bytes[i]);
+        queue_lin_put_inline(&tasks_bus_tx, bytes[i]);
     }
     port_bus_transmit();
 }
@@ -127,6 +128,7 @@ void tasks_init(void)
     kreq_pending = 0;
     kernel_bad_modes = 0;
     proto_decoder_init(&pc_dec, PROTO_ACCEPT_TO_FW);
+    pc_wake_need = PROTO_LEN_KERNEL;
     idle_last_toggle = port_time_ticks();
     servo_state = SERVO_WAIT_GOAL;
     tq_state = TQ_WAIT_ROOM;
@@ -145,7 +147,37 @@ void tasks_init(void)
 }
 
 /* -- idle ------------------------------------------------------------------------------- */
-void tasks_idle_step(void)
+/* The torque task holds the bus, but its READ_DATA exchange is over on the wire: the
+ * whole answer is in the bus receive queue (it may not have seen its transmit end yet). */
+static bool torque_reply_in(void)
+{
+    uint8_t st = tq_state;
+
+    return (st == TQ_WAIT_TX || st == TQ_WAIT_REPLY)
+           && queue_ring_count(&tasks_bus_rx) >= DXL_STATUS_READ_LEN;
+}
+
+/* Work a command from the PC is waiting on that the ring can do now: a frame complete in
+ * the receive queue, a goal the servo task has not taken, a free bus (or one whose
+ * exchange is over) the servo task is waiting for, a SYNC_WRITE whose transmit ended. */
+static bool command_work_waiting(void)
+{
+    if (queue_ring_count(&tasks_pc_rx) >= pc_wake_need) {
+        return true;
+    }
+    switch (servo_state) {
+    case SERVO_WAIT_GOAL:
+        return goals_tail != goals_head;
+    case SERVO_WAIT_BUS:
+        return (bus_owner == 0u && bus_waiter != TASKS_TORQUE + 1u)
+               || (bus_owner == TASKS_TORQUE + 1u && torque_reply_in());
+    case SERVO_WAIT_TX:
+    default:
+        return port_bus_tx_done();
+    }
+}
+
+bool tasks_idle_step(void)
 {
     uint32_t now = port_time_ticks();
 
@@ -154,48 +186,67 @@ void tasks_idle_step(void)
         port_led_toggle();
     }
     kernel_check_stacks();
+    return command_work_waiting();
 }
 
 /* -- PC thread -------------------------------------------------------------------------- */
-/* Act on a good frame from the PC (payload in pc_dec.payload). */
-static void pc_handle(uint8_t cmd)
+/* Bytes the decoder needs before a frame can complete (the shortest frame when hunting). */
+static uint8_t pc_bytes_to_frame_end(void)
+{
+    switch (pc_dec.state) {
+    case PROTO_PAYLOAD:
+        return (uint8_t)(pc_dec.need - pc_dec.have + 1u);
+    case PROTO_CK:
+        return 1u;
+    case PROTO_CMD:
+        return PROTO_LEN_KERNEL - 1u;
+    case PROTO_HUNT:
+    default:
+        return PROTO_LEN_KERNEL;
+    }
+}
+
+/* Act on a good frame from the PC (payload in pc_dec.payload); true if it queued a goal. */
+static bool pc_handle(uint8_t cmd)
 {
     if (cmd == PROTO_CMD_KERNEL) {
         proto_kernel_t k;
         proto_parse_kernel(pc_dec.payload, &k);
         if (k.mode != PROTO_KERNEL_ADAPTIVE && k.mode != PROTO_KERNEL_FIXED) {
             kernel_bad_modes++;
-            return;
+            return false;
         }
         uint8_t s = port_irq_save();
         kreq_mode = k.mode;
         kreq_rate = k.rate_hz;
         kreq_pending = 1;
         port_irq_restore(s);
-        return;
+        return false;
     }
     /* SYNC_WRITE, paper or full form */
     uint8_t head = goals_head;
     if ((uint8_t)(head - goals_tail) >= TASKS_GOALS) {
         goals_overflows++;
-        return;
+        return false;
     }
     proto_parse_sync(cmd, pc_dec.payload, &goals[head & (TASKS_GOALS - 1u)]);
     goals_head = (uint8_t)(head + 1u);   /* publish after the goal is written */
+    return true;
 }
 
 bool tasks_pc_step(void)
 {
-    bool progress = false, moved = false;
+    bool progress = false, moved = false, handed = false;
     uint8_t b;
 
-    for (uint8_t n = 0; n < 32u && queue_ring_get(&tasks_pc_rx, &b); n++) {
+    for (uint8_t n = 0; n < 32u && !handed && queue_ring_get_inline(&tasks_pc_rx, &b); n++) {
         uint8_t cmd = proto_decode_byte(&pc_dec, b);
         if (cmd) {
-            pc_handle(cmd);
+            handed = pc_handle(cmd);
         }
         progress = true;
     }
+    pc_wake_need = pc_bytes_to_frame_end();
     while (queue_ring_free(&tasks_pc_tx) > 0u && queue_ring_get(&tasks_report_q, &b)) {
         queue_ring_put(&tasks_pc_tx, b);
         moved = true;
@@ -203,7 +254,8 @@ bool tasks_pc_step(void)
     if (moved) {
         port_pc_tx_kick();
     }
-    return progress || moved;
+    /* a goal just queued: give up the CPU at once, the servo task is next in the ring */
+    return (progress || moved) && !handed;
 }
 
 /* -- servo thread ----------------------------------------------------------------------- */
@@ -356,7 +408,7 @@ static bool torque_take_reply(void)
     dxl_status_t st;
     uint8_t b;
 
-    while (queue_ring_get(&tasks_bus_rx, &b)) {
+    while (queue_ring_get_inline(&tasks_bus_rx, &b)) {
         if (!dxl_parse_byte(&tq_parser, b, &st)) {
             continue;
         }
@@ -442,7 +494,9 @@ bool tasks_torque_step(void)
 void tasks_idle_main(void)
 {
     for (;;) {
-        tasks_idle_step();                       /* never yields: always ready */
+        if (tasks_idle_step()) {                 /* otherwise it keeps the CPU to the tick */
+            kernel_yield();
+        }
     }
 }
 

@@ -1,7 +1,9 @@
 /*
  * tasks: the paper's four tasks (section 3.1) and the queues between them.
  *
- *   0 idle    always ready: toggles the LED, checks the stack canaries
+ *   0 idle    always ready: toggles the LED, checks the stack canaries; keeps the CPU
+ *             until the next tick unless work for a PC command waits (a complete frame
+ *             in the receive queue, a goal, a bus the servo task can now take)
  *   1 PC      USART1 receive queue -> frame decoder -> goal FIFO / kernel requests;
  *             report queue -> USART1 transmit queue
  *   2 servo   goal FIFO -> joint-limit clamp -> Dynamixel SYNC_WRITE on the bus
@@ -72,7 +74,10 @@ extern tasks_stats_t tasks_stats;
 /* Reset every queue, counter and state machine (power-up state: adaptive, 10 Hz). */
 void tasks_init(void);
 
-void tasks_idle_step(void);
+/* true: work for a PC command is waiting that the other tasks can do now (the idle task
+ * then yields instead of keeping the CPU until the next tick) */
+bool tasks_idle_step(void);
+/* false: nothing to do, or a goal was just queued for the servo task: yield */
 bool tasks_pc_step(void);
 bool tasks_servo_step(void);
 bool tasks_torque_step(void);

@@ -336,6 +336,53 @@ static void test_stack_fault_reported_at_once(void)
     CHECK_EQ(last_status.stack_faults, 1u << TASKS_SERVO);
 }
 
+/* The idle task keeps the CPU until the next tick, unless work for a PC command waits:
+ * then tasks_idle_step() says so and the idle task yields. */
+static void test_idle_wakes_the_ring_for_a_command(void)
+{
+    uint8_t frame[PROTO_LEN_SYNC10];
+    proto_sync_t s = {100, {400, 400, 400, 550, 400, 400, 400, 400, 400, 400}};
+
+    setup();
+    CHECK(!tasks_idle_step());                                /* nothing to do */
+    /* the torque task takes the bus for a READ_DATA */
+    slice(tasks_torque_step);
+    CHECK_EQ(fake_servos.reads, 1);
+    CHECK(!tasks_idle_step());                                /* its exchange: a tick's job */
+
+    proto_encode_sync10(&s, frame);
+    pc_send(frame, 4);
+    CHECK(!tasks_idle_step());                                /* no frame can end yet */
+    pc_send(frame + 4, PROTO_LEN_SYNC10 - 5);
+    CHECK(tasks_idle_step());                                 /* enough bytes to decode */
+    slice(tasks_pc_step);
+    CHECK(!tasks_idle_step());                                /* the checksum is missing */
+    pc_send(frame + PROTO_LEN_SYNC10 - 1, 1);
+    CHECK(tasks_idle_step());                                 /* the frame is complete */
+    CHECK(!tasks_pc_step());                                  /* a goal queued: yield now */
+    CHECK(tasks_idle_step());                                 /* for the servo task */
+    slice(tasks_servo_step);                                  /* refused: torque holds it */
+    CHECK_EQ(fake_servos.sync_writes, 0);
+    CHECK(!tasks_idle_step());                                /* the READ_DATA is running */
+
+    /* the servo's answer is in: the exchange is over on the wire */
+    port_host_time = fake_servos.reply_at;
+    fake_servos_wire();
+    CHECK(tasks_idle_step());
+    slice(tasks_servo_step);                                  /* still the torque task's */
+    slice(tasks_torque_step);                                 /* takes the answer, lets go */
+    CHECK(tasks_idle_step());                                 /* bus free, servo next */
+    slice(tasks_servo_step);
+    CHECK_EQ(fake_servos.sync_writes, 1);
+    CHECK_EQ(fake_servos.goal[4], 550);
+    CHECK(!tasks_idle_step());                                /* the SYNC_WRITE is going out */
+    port_host_time = port_host_bus_busy_until;
+    CHECK(tasks_idle_step());                                 /* its transmit ended */
+    slice(tasks_servo_step);
+    CHECK_EQ(tasks_stats.applied, 1);
+    CHECK(!tasks_idle_step());                                /* all done */
+}
+
 static void test_idle_led(void)
 {
     setup();
@@ -355,6 +402,7 @@ int main(void)
     test_kernel_frames();
     test_garbage_and_overflow();
     test_stack_fault_reported_at_once();
+    test_idle_wakes_the_ring_for_a_command();
     test_idle_led();
     return check_report("test_tasks");
 }

@@ -8,6 +8,7 @@ Thin ROS adapter over betty_sim.twin.Twin (no maths here). Topics (as bridge_nod
   pub /diagnostics             sim/trajectory, sim/collisions, sim/kernel, sim/commands,
                                sim/twin (see betty_sim/README.md)
   pub /betty/sheet_image       sensor_msgs/Image mono8 of the sheet (SensorData QoS)
+  pub /betty/drum_hits         std_msgs/String JSON per drum hit (parameter drums:=true)
   pub /camera/image_raw        sensor_msgs/Image rgb8 of the head camera, stamped with sim
                                time, at camera_rate_hz of sim time (0 = off, the default)
 Services:
@@ -17,6 +18,7 @@ Services:
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import pathlib
 import signal
@@ -35,6 +37,7 @@ from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
@@ -104,10 +107,18 @@ class SimNode(Node):
         self.declare_parameter('sitter', '', ParameterDescriptor(
             description="photo on the sitter board in front of the head ('' = no sitter)",
             read_only=True))
+        self.declare_parameter('drums', False, ParameterDescriptor(
+            description='drum scene: the pads of betty.yaml drum_kit; hand-pad contacts are '
+                        'hits on /betty/drum_hits and /diagnostics sim/drum_hits',
+            read_only=True))
         self.add_on_set_parameters_callback(self._check_params)
 
         self.twin = Twin(settings=self._bridge_settings(), kernel=self._make_kernel(),
-                         sitter=self._make_sitter())
+                         sitter=self._make_sitter(),
+                         drums=bool(self.get_parameter('drums').value))
+        self._hits_sent = 0
+        self.hits_pub = (self.create_publisher(String, '/betty/drum_hits', 100)
+                         if self.twin.drum_hits is not None else None)
         self._camera = None             # camera_stream.HeadCameraStream, made on first use
         self.camera_pub = None
         self.add_post_set_parameters_callback(self._apply_params)
@@ -343,6 +354,8 @@ class SimNode(Node):
 
     def _after_chunk(self, fast: bool) -> None:
         self._publish_camera()
+        if self.hits_pub is not None:
+            self._publish_hits()
         now = time.monotonic()
         cap = float(self.get_parameter('joint_state_wall_max_hz').value)
         if not fast or cap == 0.0 or now - self._last_pub_wall >= 1.0 / cap:
@@ -360,6 +373,19 @@ class SimNode(Node):
             self._publish_diagnostics()
             if state == 'done':
                 self._publish_sheet()
+
+    def _publish_hits(self) -> None:
+        """Each new drum hit as one JSON message (time, pad, arm, speed, trajectory clock)."""
+        tw = self.twin
+        events = tw.drum_hits.events
+        if len(events) < self._hits_sent:         # the twin was reset
+            self._hits_sent = 0
+        for ev in events[self._hits_sent:]:
+            record = dict(ev.as_dict(), trajectory_start_s=round(tw.traj_start_s, 6),
+                          trajectory_t_s=round(ev.t_s - tw.traj_start_s, 6),
+                          trajectories=tw.traj_count)
+            self.hits_pub.publish(String(data=json.dumps(record)))
+        self._hits_sent = len(events)
 
     def _publish_state(self) -> None:
         tw = self.twin
@@ -446,6 +472,14 @@ class SimNode(Node):
             'joint_names': ','.join(tw.robot.joint_names),
             'goal_positions': ','.join(str(int(p)) for p in tw.goal_units),
             'moving_speed_units': tw.speed_units}))
+        if tw.drum_hits is not None:
+            ev = tw.drum_hits.events
+            st.append(self._status('sim/drum_hits', 0, f'{len(ev)} drum hits', {
+                'count': len(ev), 'pads': ','.join(tw.drum_hits.pads),
+                'trajectory_start_s': round(tw.traj_start_s, 6),
+                'touching': '; '.join(f'{pad}/{arm}' for pad, arm in tw.drum_hits.active),
+                'events': '; '.join(f'{e.t_s:.3f} s {e.pad} {e.arm} {e.speed_m_s:.3f} m/s'
+                                    for e in ev[-10:])}))
         out.status = st
         self.diag_pub.publish(out)
 

@@ -2,6 +2,7 @@
 
     betty draw [IMAGE] [--out DIR] [--robot --port PORT] [--protocol full10|paper8]
     betty track [PHOTO] [--out DIR] [--duration-s S] [--rate-hz HZ]   (visual servoing)
+    betty drum PATTERN [--out DIR] [--robot --port PORT]   (drumming, paper 4.4)
 """
 import argparse
 import sys
@@ -30,7 +31,23 @@ def build_parser() -> argparse.ArgumentParser:
     draw.add_argument('--link-timeout-s', type=float, default=5.0,
                       help='robot link down this long = exit 4')
     add_track_parser(sub)
+    add_drum_parser(sub)
     return parser
+
+
+def add_drum_parser(sub) -> None:
+    p = sub.add_parser('drum', help='play a drum pattern (.h2song or text grid) on the twin')
+    p.add_argument('pattern', help='pattern file: Hydrogen .h2song or a text grid')
+    p.add_argument('--out', default='out_drum', help='output folder (default: out_drum)')
+    p.add_argument('--robot', action='store_true',
+                   help='play on the real robot through bridge_node instead of the twin')
+    p.add_argument('--port', help='serial port of the CM-2+ (with --robot)')
+    p.add_argument('--real-time-factor', type=float, default=0.0, dest='real_time_factor',
+                   help='twin pace: 1 = wall clock, 0 = as fast as possible (default)')
+    p.add_argument('--start-timeout-s', type=float, default=60.0, dest='start_timeout_s')
+    p.add_argument('--discovery-settle-s', type=float, default=1.5, dest='discovery_settle_s')
+    p.add_argument('--execute-timeout-s', type=float, default=0.0, dest='execute_timeout_s',
+                   help='0 = from the pattern length')
 
 
 def add_track_parser(sub) -> None:
@@ -78,6 +95,19 @@ def main(argv=None) -> int:
         if code in (0, 3):
             print(f'betty track: wrote {args.out}/contact_sheet.png track_plot.png track.json',
                   file=sys.stderr)
+        return code
+    if args.command == 'drum':
+        if args.robot and not args.port:
+            print('betty drum: --robot needs --port (e.g. --port /dev/ttyUSB0)', file=sys.stderr)
+            return report.EXIT_BAD_ARGUMENTS
+        from betty_bringup import drum
+        try:
+            code, reason = drum.run(args)
+        except drum.StageFailed as exc:
+            code, reason = exc.code, str(exc)
+        print(f'betty drum: exit {code}: {reason}', file=sys.stderr)
+        if code == 0:
+            print(f'betty drum: wrote {args.out}/hits.json timing.png hits.wav', file=sys.stderr)
         return code
     return report.EXIT_BAD_ARGUMENTS
 

@@ -122,6 +122,7 @@ def simulate(photo, duration_s: float = 20.0, rate_hz: float = 15.0, config=None
     pending = []                                 # (apply at sim time, q)
     samples, frames = [], []
     next_keep = 0.0
+    last_box = None
     try:
         while twin.time_s < duration_s:
             twin.advance(chunk_s)
@@ -134,9 +135,11 @@ def simulate(photo, duration_s: float = 20.0, rate_hz: float = 15.0, config=None
             t_s, rgb = stream.grab()
             bgr = np.ascontiguousarray(rgb[:, :, ::-1])
             t0 = time.perf_counter()
-            box = face.largest(face.detect(bgr))
+            box = head_tracker.choose_face(face.detect(bgr), last_box)
             detect_s = time.perf_counter() - t0
             step = ctl.update(t_s, box)
+            last_box = box if box is not None else (
+                None if step.mode != head_tracker.HOLD else last_box)
             if step.moved:
                 pending.append((t_s + detect_s, step.q_rad.copy()))
             q = twin.joint_state()[0]

@@ -119,6 +119,20 @@ def box_centre_px(box, camera: CameraModel) -> np.ndarray:
     return np.array([cx, cy])
 
 
+def choose_face(boxes, previous=None):
+    """The face to follow among (x, y, w, h) boxes: the one whose centre is nearest the
+    previous face's (a second face or a false detection elsewhere in the frame does not
+    pull the head away), else the largest. None if there is none."""
+    boxes = [tuple(b) for b in boxes]
+    if not boxes:
+        return None
+    if previous is None:
+        return max(boxes, key=lambda b: (b[2] * b[3], -b[1], -b[0]))
+    px, py = previous[0] + 0.5 * previous[2], previous[1] + 0.5 * previous[3]
+    return min(boxes, key=lambda b: (b[0] + 0.5 * b[2] - px) ** 2
+               + (b[1] + 0.5 * b[3] - py) ** 2)
+
+
 class HeadTracker:
     """The IBVS loop's state: the pan/tilt command and when a face was last seen."""
 

@@ -3,7 +3,8 @@
 Subscribes /camera/image_raw (SensorData QoS, keep the newest frame only: a frame that waited
 behind a slow detection is stale) and /joint_states (the head's measured position, taken as
 the start of the command until the node has commanded once). For every frame it finds the
-largest face (betty_vision.face.detect) and runs the IBVS law of betty_vision.head_tracker on
+faces (betty_vision.face.detect), follows the one nearest the face it followed (else the
+largest: head_tracker.choose_face) and runs the IBVS law of betty_vision.head_tracker on
 the frame's stamp (the camera's clock: sim time in the twin). When the command changes it
 publishes sensor_msgs/JointState on /betty/joint_command with only head_pan and head_tilt
 (velocity = the rate limit, the servos' Moving Speed), reliable, depth 10.
@@ -73,6 +74,7 @@ class HeadTrackerNode(Node):
         self.counts = {'frames': 0, 'faces': 0, 'commands': 0, 'rejected': 0}
         self.commanded = False
         self.measured_q = None
+        self.last_box = None            # the face followed (kept while holding)
         self.last_frame_wall = None
         self.last_status = (diagnostics.OK, 'waiting for images on /camera/image_raw', {})
         self.command_pub = self.create_publisher(JointState, '/betty/joint_command', 10)
@@ -131,7 +133,7 @@ class HeadTrackerNode(Node):
             t0 = time.perf_counter()
             boxes = face.detect(gray, self.detector)
             detect_s = time.perf_counter() - t0
-            box = face.largest(boxes)
+            box = head_tracker.choose_face(boxes, self.last_box)
             step = self.tracker.update(stamp_s, box)
         except (ValueError, cv2.error) as exc:
             self.counts['rejected'] += 1
@@ -139,6 +141,8 @@ class HeadTrackerNode(Node):
             self.get_logger().error(text)
             self._report(diagnostics.ERROR, text, {'stamp_s': f'{stamp_s:.4f}'})
             return
+        self.last_box = box if box is not None else (
+            None if step.mode != head_tracker.HOLD else self.last_box)
         if box is not None:
             self.counts['faces'] += 1
         if step.moved:

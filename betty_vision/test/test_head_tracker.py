@@ -211,3 +211,11 @@ def test_a_head_sagging_within_the_home_tolerance_is_not_moved():
     for k in range(20):
         step = ctl.update(0.1 * k, None)
         assert not step.moved and step.mode == ht.HOME
+
+
+def test_choose_face_follows_the_previous_face_else_the_largest():
+    small_near = (300, 200, 90, 90)
+    big_far = (20, 20, 200, 200)
+    assert ht.choose_face([small_near, big_far]) == big_far
+    assert ht.choose_face([small_near, big_far], previous=(310, 190, 100, 100)) == small_near
+    assert ht.choose_face([], previous=small_near) is None

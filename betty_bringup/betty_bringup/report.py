@@ -10,6 +10,8 @@ import pathlib
 
 import numpy as np
 
+from betty_description import commands
+
 EXIT_DRAWN = 0
 EXIT_BAD_ARGUMENTS = 2
 EXIT_NO_FACE = 3
@@ -35,17 +37,6 @@ def progress_line(stage: str, fraction: float, eta_s: float | None, width: int =
     return f'[{"#" * filled}{"." * (width - filled)}] {100 * fraction:3.0f}%  {stage}{eta}'
 
 
-def quantise_positions(position, protocol: str) -> np.ndarray:
-    """Dynamixel positions (float) -> what the link carries: full10 rounds to whole units,
-    paper8 keeps position // 4 * 4 as the 14-byte frame does (bytes clamped to 0..0xFE)."""
-    p = np.clip(np.rint(np.asarray(position, dtype=float)), 0, 1023)
-    if protocol == 'full10':
-        return p
-    if protocol == 'paper8':
-        return np.minimum(np.floor(p / 4.0), 0xFE) * 4.0
-    raise ValueError(f"protocol must be 'paper8' or 'full10', got {protocol!r}")
-
-
 def quantised_strokes(strokes_mm, model, protocol: str, to_torso, to_sheet, fk, ik) -> list:
     """Pen-down strokes in sheet mm as the servos would reach them through `protocol`.
 
@@ -60,7 +51,7 @@ def quantised_strokes(strokes_mm, model, protocol: str, to_torso, to_sheet, fk, 
         q = np.asarray(sol.q)[np.asarray(sol.ok)]
         if len(q) == 0:
             continue
-        position = quantise_positions(model.rad_to_position(q, names), protocol)
+        position = commands.link_positions(model.rad_to_position(q, names), protocol)
         q_quantised = model.position_to_rad(position, names)
         out.append(to_sheet(fk(q_quantised, arm='right'), model))
     return out

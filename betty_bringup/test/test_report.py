@@ -1,0 +1,87 @@
+"""The pure parts of the main job: progress text, the paper8 cost, peak torques, report.json."""
+import json
+import math
+
+import numpy as np
+
+from betty_bringup import report as rep
+from betty_description import default
+from betty_kinematics import fk
+from betty_kinematics import ik
+from betty_vision import drawing_path
+
+
+def test_progress_line_shows_stage_percent_and_time_left():
+    line = rep.progress_line('execute', 0.42, 12.3, width=10)
+    assert line.startswith('[####......]')
+    assert '42%' in line and 'execute' in line and 'ETA   12 s' in line
+
+
+def test_progress_line_survives_nonsense():
+    assert '0%' in rep.progress_line('face', float('nan'), None)
+    assert '100%' in rep.progress_line('save', 7.0, float('inf'))
+
+
+def square_mm(side_mm=60.0, step_mm=0.5):
+    t = np.arange(0.0, side_mm, step_mm)
+    z = np.zeros_like(t)
+    s = side_mm
+    edges = [np.stack([t, z], 1), np.stack([z + s, t], 1), np.stack([s - t, z + s], 1),
+             np.stack([z, s - t], 1)]
+    return [np.concatenate(edges) + 30.0]
+
+
+def deviation_mm(strokes, reference):
+    ref = np.concatenate(reference)
+    got = np.concatenate(strokes)
+    return np.linalg.norm(got[:, None, :] - ref[None, :, :], axis=-1).min(axis=1)
+
+
+def test_paper8_costs_more_than_full10_and_full10_is_near_exact():
+    model = default()
+    plan = square_mm()
+    out = {}
+    for protocol in ('full10', 'paper8'):
+        strokes = rep.quantised_strokes(plan, model, protocol, drawing_path.sheet_to_torso,
+                                        drawing_path.torso_to_sheet, fk, ik)
+        assert sum(len(s) for s in strokes) == sum(len(s) for s in plan)
+        out[protocol] = deviation_mm(strokes, plan)
+    # half a servo unit (0.15 deg) per joint is at most about a millimetre at the pen;
+    # paper8 steps are four times coarser
+    assert out['full10'].mean() < 0.5 and out['full10'].max() < 1.5
+    assert out['paper8'].mean() > 2.0 * out['full10'].mean()
+    assert out['paper8'].max() > out['full10'].max()
+
+
+def test_unreachable_points_are_left_out_not_nan():
+    model = default()
+    far = [np.array([[5000.0, 5000.0], [30.0, 30.0]])]
+    strokes = rep.quantised_strokes(far, model, 'full10', drawing_path.sheet_to_torso,
+                                    drawing_path.torso_to_sheet, fk, ik)
+    assert len(strokes) == 1 and len(strokes[0]) == 1
+    assert np.all(np.isfinite(strokes[0]))
+
+
+def test_peak_torques_against_stall():
+    model = default()
+    peaks = rep.peak_torques({'r_elbow': [0.5, -2.65, 1.0], 'head_pan': [0.1]}, model)
+    assert peaks['r_elbow']['peak_nm'] == 2.65
+    assert peaks['r_elbow']['stall_nm'] == 5.3
+    assert math.isclose(peaks['r_elbow']['fraction_of_stall'], 0.5)
+    assert peaks['head_pan']['stall_nm'] == 1.5
+    assert 'l_elbow' not in peaks
+
+
+def test_report_json_is_strict_json(tmp_path):
+    path = rep.write_report(tmp_path / 'report.json',
+                            {'chamfer_mm': float('inf'), 'n': np.int64(3),
+                             'xs': (np.float32(0.5), float('nan'))})
+    data = json.loads(path.read_text(), parse_constant=lambda c: (_ for _ in ()).throw(
+        ValueError(c)))
+    assert data == {'chamfer_mm': None, 'n': 3, 'xs': [0.5, None]}
+
+
+def test_every_exit_code_has_a_reason():
+    for code in (rep.EXIT_DRAWN, rep.EXIT_FAILED, rep.EXIT_BAD_ARGUMENTS, rep.EXIT_NO_FACE,
+                 rep.EXIT_LINK_FAILURE, rep.EXIT_INTERRUPTED):
+        assert rep.EXIT_REASONS[code]

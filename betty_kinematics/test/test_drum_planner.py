@@ -1,6 +1,8 @@
 """drum_planner: strikes through the IK, within the speed limits; infeasible notes reported."""
+import copy
 import pathlib
 
+from betty_description.model import parse
 import numpy as np
 import pytest
 
@@ -130,3 +132,41 @@ def test_start_pose_and_params_are_checked():
     start = np.concatenate([M.arm_pose('home', 'right'), M.arm_pose('home', 'left')]) + 0.05
     plan = pl.plan(grid('bpm 100\nkick x\n'), start_q=start)
     assert plan.ok and np.allclose(plan.q_rad[0], start)
+
+
+def shared_pad_model():
+    """A variant robot with a narrower torso and more shoulder adduction, so that a pad on
+    the mid-plane is in reach of both hands (the default kit has none: see betty.yaml)."""
+    raw = copy.deepcopy(M.raw)
+    raw['body']['torso_size_m'] = [0.12, 0.30, 0.10]
+    for j in raw['joints']:
+        if j['name'] == 'r_shoulder_lateral':
+            j['min_rad'] = -1.2
+        if j['name'] == 'l_shoulder_lateral':
+            j['max_rad'] = 1.2
+    raw['drum_kit']['pads'].append({'name': 'center', 'center_xz_m': [0.25, 0.0],
+                                    'radius_m': 0.06, 'top_y_m': -0.26,
+                                    'thickness_m': 0.01, 'instruments': ['Conga']})
+    return parse(raw)
+
+
+def test_a_pad_both_arms_reach_is_played_by_the_arm_that_is_free():
+    m = shared_pad_model()
+    geo = pl.reach(m)
+    assert geo[('right', 'center')] is not None and geo[('left', 'center')] is not None
+    assert geo[('right', 'center')].point_m[2] > 0 > geo[('left', 'center')].point_m[2]
+    kit = m.drum_kit()
+    # 8th notes at 240 bpm (0.125 s): faster than one arm's strike cycle, so they alternate
+    fast = pl.plan(dp.parse_grid('bpm 240\nsteps_per_beat 2\ncenter xxxxxxxx\n', kit=kit),
+                   model=m)
+    assert fast.ok, fast.report()
+    arms = [s.arm for s in fast.strikes]
+    assert all(a != b for a, b in zip(arms, arms[1:]))
+    # quarter notes at 60 bpm: one arm can play them all and does (no travel for the other)
+    slow = pl.plan(dp.parse_grid('bpm 60\nsteps_per_beat 1\ncenter xxxx\n', kit=kit), model=m)
+    assert slow.ok and len({s.arm for s in slow.strikes}) == 1
+    # a hi-hat note at the same time takes the right arm: the center goes to the left one
+    both = pl.plan(dp.parse_grid('bpm 60\nsteps_per_beat 1\ncenter x\nhihat x\n', kit=kit),
+                   model=m)
+    assert {(s.pad, s.arm) for s in both.strikes} == {('center', 'left'), ('hihat', 'right')}
+    assert pl.joint_speed_excess(fast, m) <= P.speed_fraction + 1e-9

@@ -1,14 +1,18 @@
 """The graph contract as data and node processes (the whole graph runs in tests/test_graph.py)."""
+import pathlib
 import re
+import time
 
 import pytest
 
 from betty_bringup import graph
 
+REPO = pathlib.Path(__file__).resolve().parents[2]
+
 
 def test_every_node_of_the_contract_is_a_console_script():
     for name, package in graph.NODES.items():
-        setup = open(f'{package}/setup.py').read()
+        setup = (REPO / package / 'setup.py').read_text()
         assert re.search(rf"'{name} = {package}\.", setup), (package, name)
         assert graph.executable(package, name).is_file()
 
@@ -41,7 +45,6 @@ def test_ros_args_spell_parameters_as_ros2_run_does():
 
 def test_a_node_process_is_interrupted_once_and_exits_zero(tmp_path):
     proc = graph.NodeProcess('betty_kinematics', 'ik_node', log_dir=tmp_path).start()
-    import time
     deadline = time.monotonic() + 30
     while 'ready' not in proc.log_text() and time.monotonic() < deadline:
         time.sleep(0.1)

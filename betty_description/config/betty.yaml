@@ -150,7 +150,7 @@ twin:
 # shoulder-lateral limits and the torso keep the right hand at z >= 0.14 m and the left at
 # z <= -0.14 m, so no pad can be in reach of both hands; each arm has two pads, within the
 # region where its hand comes down onto a pad at >= 20 deg forearm declination, clear of the
-# torso and at a downward speed its servos allow (betty_kinematics/README.md, "Drumming").
+# torso and at a downward speed its servos allow (betty_kinematics/patterns/README.md).
 # The pad nearer the body lies lower, so the forearm striking the far pad passes over it.
 # The right pads stand on risers on the drawing board, the left ones on the table. The
 # stick is the hand itself: the DH end point (the pen tip on the right arm, the rounded end

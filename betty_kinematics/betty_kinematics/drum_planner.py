@@ -4,7 +4,7 @@
     if not plan.ok: print(plan.report())         # notes too close together: nothing to play
     plan.t_s, plan.q_rad                         # (K,), (K, 6): right then left arm joints
 
-How (details in the package README, "Drumming"):
+How (details in betty_kinematics/patterns/README.md):
 1. Strike geometry per (arm, pad): the stick is the hand itself, its lowest collision point
    (the pen's nib on the right arm, the rounded end of the forearm on the left, both at the
    DH end point) strikes the pad. On each pad's disc (within `pad_margin` of its radius) the
@@ -58,7 +58,7 @@ class StrikeParams:
     dwell_s: float = 0.02              # ... and stays there this long (the servo lags)
     lead_s: float = 0.05               # the goal crosses the surface this long before the beat:
     #                                    the lag of bridge tick + servo response, measured on
-    #                                    the twin (README "Drumming"); measure it on the robot
+    #                                    the twin (patterns/README.md); measure it on the robot
     speed_fraction: float = 0.8        # of each servo's no-load speed
     travel_lift_m: float = 0.02        # via point above both raise points between pads
     min_declination_deg: float = 20.0  # forearm below horizontal at the pad

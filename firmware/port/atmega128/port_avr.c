@@ -214,8 +214,11 @@ ISR(USART0_UDRE_vect)
     uint8_t b;
 
     if (queue_lin_get_inline(&tasks_bus_tx, &b)) {
+        /* clear TXC before the write: any TXC up to now is about bytes already gone, and
+         * the next will follow this byte (cleared after the write, simavr's UART, which
+         * may finish the byte within a few cycles, would lose the packet's last TXC) */
+        UCSR0A = _BV(TXC0);
         UDR0 = b;
-        UCSR0A = _BV(TXC0);                   /* TXC: only after this byte has gone */
     } else if (UCSR0A & _BV(TXC0)) {
         UCSR0A = _BV(TXC0);
         UCSR0B &= (uint8_t)~_BV(UDRIE0);

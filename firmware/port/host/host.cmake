@@ -83,4 +83,13 @@ if(BETTY_SIMAVR_INCLUDE AND BETTY_SIMAVR_LIB AND BETTY_ELF_LIB AND BETTY_AVR_NM)
     COMMAND sh -c "test -f '${BETTY_AVR_ELF}' || exit 77; \
 ${BETTY_AVR_NM} -S '${BETTY_AVR_ELF}' | $<TARGET_FILE:stack_probe> '${BETTY_AVR_ELF}' 4")
   set_tests_properties(avr_stack_headroom PROPERTIES SKIP_RETURN_CODE 77)
+  # The bus never wedges under a PC link that never pauses (40 s simulated, ~15 s here)
+  add_executable(bus_soak tools/bus_soak.c)
+  target_include_directories(bus_soak PRIVATE ${BETTY_SIMAVR_INCLUDE})
+  target_compile_options(bus_soak PRIVATE ${BETTY_WARNINGS} -Wno-unused-parameter)
+  target_link_libraries(bus_soak PRIVATE ${BETTY_SIMAVR_LIB} ${BETTY_ELF_LIB})
+  add_test(NAME avr_bus_soak
+    COMMAND sh -c "test -f '${BETTY_AVR_ELF}' || exit 77; \
+$<TARGET_FILE:bus_soak> '${BETTY_AVR_ELF}' 40")
+  set_tests_properties(avr_bus_soak PROPERTIES SKIP_RETURN_CODE 77)
 endif()

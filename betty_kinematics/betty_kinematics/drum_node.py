@@ -8,9 +8,9 @@ trajectory's clock, pad, arm and planned speed) and /betty/joint_trajectory
 (trajectory_msgs/JointTrajectory, reliable: the six arm joints, right then left, positions
 only, header stamp 0 = start on receipt), plus an OK status on /diagnostics. A pattern that
 cannot be read or has notes too close together for the arm that must play them is rejected
-whole, before anything is published: an ERROR status on /diagnostics naming the file and
-place, or every infeasible note with the time it needs and the time it has, and
-/betty/drum_plan with ``"ok": false`` and the same list.
+whole, before anything is published: first an ERROR status on /diagnostics naming the file
+and place, or every infeasible note with the time it needs and the time it has; then
+/betty/drum_plan with ``"ok": false`` and the same list; never a trajectory.
 Thin ROS adapter: the maths is betty_kinematics.drum_pattern and drum_planner.
 """
 import dataclasses
@@ -195,13 +195,13 @@ class DrumNode(Node):
         start = self._q_now if self.get_parameter('start_from_joint_states').value else None
         plan = drum_planner.plan(pattern, self.model, self.strike_params(), start_q=start)
         if not plan.ok:
-            self.plan_pub.publish(String(data=plan_json(pattern, plan)))
             first = plan.infeasible[0]
             self._reject(f'pattern rejected, nothing played: {plan.report()}', {
                 'reason': 'infeasible_notes', 'source': pattern.source,
                 'infeasible': len(plan.infeasible), 'notes': len(pattern.notes),
                 'first_note': first.index, 'first_needed_s': _finite(first.needed_s),
                 'first_available_s': _finite(first.available_s)})
+            self.plan_pub.publish(String(data=plan_json(pattern, plan)))
             return
         self.plan_pub.publish(String(data=plan_json(pattern, plan)))
         self.traj_pub.publish(self._to_msg(plan))

@@ -178,8 +178,8 @@ drum_kit:
 #     (period 0 = that axis still): at t = 0 the face is off centre and still, so the head
 #     must first find it (settling), then it moves sideways (z) and up/down (y).
 sitter:
-  center_m: [0.45, 0.08, 0.0]
-  photo_size_m: [0.36, 0.36]
+  center_m: [0.45, 0.08, 0.0]         # estimate
+  photo_size_m: [0.36, 0.36]          # estimate
   texture_px: 512
   path:
     amplitude_m: [0.0, 0.04, 0.10]

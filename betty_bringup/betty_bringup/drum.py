@@ -402,15 +402,11 @@ def _play(args, w, procs, pattern_path, out, result, progress):
                 and seen.progress_t > t_plan and float(p.get('trajectories', 0)) >= 1)
 
     budget_s = args.execute_timeout_s or max(60.0, 3.0 * duration_s + 30.0)
-    if w.hardware == 'bridge':
-        # no progress diagnostics of the trajectory from the robot's bridge: wait its length
-        end = time.monotonic() + duration_s + 1.0
-        _spin_until(w, lambda: time.monotonic() > end, duration_s + 5.0, procs,
-                    on_tick=lambda: progress.show('play', min(1.0, 1.0 - (end - time.monotonic())
-                                                             / (duration_s + 1.0)), None))
-    elif not _spin_until(w, finished, budget_s, procs, on_tick=tick):
-        raise StageFailed(rep.EXIT_FAILED, f'the pattern did not finish within {budget_s:.0f} '
-                          f's (progress {seen.progress.get("progress", 0.0)})')
+    # sim_node and bridge_node both report sim|bridge/trajectory (progress, done, eta_s)
+    if not _spin_until(w, finished, budget_s, procs, on_tick=tick):
+        code = rep.EXIT_LINK_FAILURE if w.hardware == 'bridge' else rep.EXIT_FAILED
+        raise StageFailed(code, f'the pattern did not finish within {budget_s:.0f} s '
+                          f'(progress {seen.progress.get("progress", 0.0)})')
     # the last hits may still be in flight
     _spin_until(w, lambda: False, 0.3, procs)
     progress.show('play', 1.0, 0.0)

@@ -122,3 +122,24 @@ def test_parse_tells_the_formats_apart_and_load_reports_missing_files(tmp_path):
     assert dp.parse('bpm 100\nhihat x\n', kit=KIT).notes[0].pad == 'hihat'
     with pytest.raises(dp.PatternError, match='cannot read'):
         dp.load(tmp_path / 'missing.h2song')
+
+
+def test_h2song_patterns_of_one_column_play_together_for_the_longest():
+    text = '''<song><bpm>60</bpm>
+<instrumentList><instrument><id>0</id><name>Kick</name></instrument>
+<instrument><id>6</id><name>Closed HH</name></instrument></instrumentList>
+<patternList>
+<pattern><name>long</name><size>96</size><noteList>
+<note><position>48</position><instrument>0</instrument></note></noteList></pattern>
+<pattern><name>short</name><size>48</size><noteList>
+<note><position>24</position><instrument>6</instrument><leadlag>1</leadlag></note>
+</noteList></pattern></patternList>
+<patternSequence><group><patternID>long</patternID><patternID>short</patternID></group>
+<group><patternID>short</patternID></group><group/></patternSequence></song>'''
+    p = dp.parse_h2song(text)
+    # 60 bpm: 1 s per 48 ticks; column 1 lasts 96 ticks (the longer pattern), column 2 48;
+    # leadlag 1 = 5 ticks late; an empty column takes no time
+    tick = 1.0 / 48
+    assert [(n.pad, round(n.t_s, 9)) for n in p.notes] == [
+        ('hihat', round(29 * tick, 9)), ('kick', 1.0), ('hihat', round((96 + 29) * tick, 9))]
+    assert p.duration_s == pytest.approx(3.0)

@@ -45,6 +45,8 @@ from betty_vision import head_tracker  # noqa: E402
 REPO = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = REPO / 'bench' / 'results' / 'track.json'
 BETTY = pathlib.Path(sys.prefix) / 'bin' / 'betty'
+# a DDS domain of its own: the head commands must not reach another sim_node on this machine
+PRIVATE_DOMAIN = str(60 + os.getpid() % 40)
 
 
 def graph_run(duration_s: float, rate_hz: float) -> dict:
@@ -52,7 +54,8 @@ def graph_run(duration_s: float, rate_hz: float) -> dict:
         t0 = time.monotonic()
         res = subprocess.run([str(BETTY), 'track', '--out', tmp, '--duration-s',
                               str(duration_s), '--rate-hz', str(rate_hz)],
-                             capture_output=True, text=True, timeout=10 * duration_s + 120)
+                             capture_output=True, text=True, timeout=10 * duration_s + 120,
+                             env=dict(os.environ, ROS_DOMAIN_ID=PRIVATE_DOMAIN))
         wall = time.monotonic() - t0
         report = json.loads((pathlib.Path(tmp) / 'track.json').read_text())
     m, loop = report.get('metrics', {}), report.get('loop', {})

@@ -70,9 +70,15 @@ def test_metrics_settling_and_steady_error_by_hand():
     assert track.metrics(t, [None] * 6)['frames_with_face'] == 0
 
 
+# A DDS domain of its own: the tracker's head commands on /betty/joint_command must not reach
+# another sim_node on this machine (a drawing in progress would be cancelled), nor theirs ours.
+PRIVATE_DOMAIN = str(60 + os.getpid() % 40)
+
+
 def betty_track(*args, timeout_s=180):
     return subprocess.run([str(BETTY), 'track', *map(str, args)], capture_output=True,
-                          text=True, timeout=timeout_s)
+                          text=True, timeout=timeout_s,
+                          env=dict(os.environ, ROS_DOMAIN_ID=PRIVATE_DOMAIN))
 
 
 def test_betty_track_writes_the_contact_sheet_the_plot_and_the_report(tmp_path):

@@ -173,7 +173,7 @@ def test_sim_node_publishes_the_head_camera_at_sim_time(tmp_path):
     photo = tmp_path / 'card.png'
     cv2.imwrite(str(photo), quadrant_photo())
     ctx = rclpy.Context()
-    rclpy.init(context=ctx)
+    rclpy.init(context=ctx, domain_id=60 + os.getpid() % 40)   # apart from other graphs
     node = probe = None
     try:
         node = SimNode(context=ctx, parameter_overrides=[

@@ -1,10 +1,13 @@
 """head_tracker_node in-process (a face off centre turns the head toward it, a photo with no
 face commands nothing, bad frames and parameters are refused) and as a process (exit 0 on
 SIGINT)."""
+import time
+
 from betty_vision.head_tracker_node import HeadTrackerNode
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
+import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
@@ -13,6 +16,66 @@ from sensor_msgs.msg import JointState
 from betty_vision import diagnostics
 from betty_vision import face
 from betty_vision import image_msg
+
+
+@pytest.fixture(scope='module')
+def private_context():
+    """A context in a DDS domain of its own: the head commands of these tests must not reach
+    a sim_node of another graph on this machine (it would cancel a drawing in progress)."""
+    import os
+
+    import rclpy
+
+    from betty_vision import middleware
+    middleware.configure_large_images()
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=60 + (os.getpid() + 7) % 40)
+    yield context
+    context.try_shutdown()
+
+
+class Rig:
+    """The node under test and a probe node, spun by one executor (as conftest's Rig)."""
+
+    def __init__(self, context, node):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        self.node = node
+        self.probe = rclpy.create_node(f'probe_{node.get_name()}', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(node)
+        self.executor.add_node(self.probe)
+
+    def spin_until(self, condition, timeout_s=5.0) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if condition():
+                return True
+            self.executor.spin_once(timeout_sec=0.05)
+        return condition()
+
+    def spin_for(self, duration_s):
+        self.spin_until(lambda: False, duration_s)
+
+    def close(self):
+        self.executor.shutdown()
+        self.probe.destroy_node()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def make_rig(private_context):
+    rigs = []
+
+    def make(node_class, **params):
+        node = node_class(context=private_context, parameter_overrides=[
+            Parameter(k, value=v) for k, v in params.items()])
+        rigs.append(Rig(private_context, node))
+        return rigs[-1]
+
+    yield make
+    for rig in rigs:
+        rig.close()
 
 
 class Probe:

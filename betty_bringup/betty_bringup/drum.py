@@ -230,6 +230,7 @@ class Seen:
     progress: dict = dataclasses.field(default_factory=dict)
     progress_t: float | None = None
     link: dict = dataclasses.field(default_factory=dict)
+    collisions: dict = dataclasses.field(default_factory=dict)
 
 
 def _values(status) -> dict:
@@ -270,6 +271,8 @@ class DrumWatcher(Node):
             elif status.name == f'{self.hardware}/trajectory':
                 self.seen.progress = _values(status)
                 self.seen.progress_t = time.monotonic()
+            elif status.name == f'{self.hardware}/collisions':
+                self.seen.collisions = dict(_values(status), message=status.message)
             elif status.name.startswith(self.hardware) and 'link' in status.name:
                 self.seen.link = dict(_values(status), level=level, message=status.message)
 
@@ -416,6 +419,9 @@ def _play(args, w, procs, pattern_path, out, result, progress):
     scored = score(plan, hits)
     result.update(scored)
     result['hits_received'] = len(hits)
+    if seen.collisions:
+        result['collisions'] = {'count': seen.collisions.get('count'),
+                                'events': seen.collisions.get('events', '')}
     if w.hardware == 'sim':
         from betty_description import default
         used = {n['pad'] for n in plan['notes']} | {h['pad'] for h in hits}

@@ -153,6 +153,27 @@ def test_a_photo_without_a_face_leaves_the_head_still(make_rig, coffee, make_fra
     assert modes <= {'hold', 'home'} and modes
 
 
+def test_without_a_face_the_head_holds_then_returns_home(make_rig, coffee, make_frame):
+    rig = make_rig(HeadTrackerNode, lost_timeout_s=1.0, max_rate_rad_s=0.5)
+    probe = Probe(rig)
+    states = rig.probe.create_publisher(JointState, '/joint_states', 10)
+    assert rig.spin_until(lambda: states.get_subscription_count() > 0)
+    states.publish(JointState(name=['head_pan', 'head_tilt'], position=[0.3, -0.2]))
+    assert rig.spin_until(lambda: rig.node.measured_q == [0.3, -0.2])
+    frame = make_frame(coffee)
+    for k in range(10):                                   # 0.0 .. 0.9 s: inside the timeout
+        probe.send(frame, 0.1 * k)
+    assert probe.commands == []
+    for k in range(10, 16):
+        probe.send(frame, 0.1 * k)
+    assert rig.spin_until(lambda: len(probe.commands) >= 5)
+    pans = [c.position[0] for c in probe.commands]
+    tilts = [c.position[1] for c in probe.commands]
+    assert pans[0] == pytest.approx(0.3 - 0.05) and tilts[0] == pytest.approx(-0.2 + 0.05)
+    assert np.all(np.diff(pans) < 0) and np.all(np.diff(tilts) >= 0)  # toward (0, 0)
+    assert tilts[-1] == 0.0 and np.all(np.abs(np.diff(pans)) <= 0.05 + 1e-9)  # rate limit
+
+
 def test_bad_frames_are_rejected_and_the_node_goes_on(make_rig, astronaut, make_frame):
     rig = make_rig(HeadTrackerNode)
     probe = Probe(rig)

@@ -19,6 +19,8 @@ NODES = {
     'path_planner_node': 'betty_vision',
     'image_publisher': 'betty_vision',
     'ik_node': 'betty_kinematics',
+    'head_tracker_node': 'betty_vision',
+    'drum_node': 'betty_kinematics',
     'bridge_node': 'betty_bridge',
     'sim_node': 'betty_sim',
 }
@@ -32,22 +34,29 @@ class Topic:
     subscribers: tuple
 
 
-# DESIGN.md "Topics": the same for sim and real (sim_node and bridge_node are swapped).
+# DESIGN.md "Topics", plus the applications on the same graph (visual servoing, drumming):
+# the same for sim and real (sim_node and bridge_node are swapped, never both).
 TOPICS = (
     Topic('/camera/image_raw', 'sensor_msgs/msg/Image', ('image_publisher',),
-          ('face_edge_node',)),
+          ('face_edge_node', 'head_tracker_node')),
     Topic('/betty/face_image', 'sensor_msgs/msg/Image', (), ('face_edge_node',)),
     Topic('/betty/face_edges', 'sensor_msgs/msg/Image', ('face_edge_node',),
           ('path_planner_node',)),
     Topic('/betty/drawing_path', 'nav_msgs/msg/Path', ('path_planner_node',), ('ik_node',)),
-    Topic('/betty/joint_trajectory', 'trajectory_msgs/msg/JointTrajectory', ('ik_node',),
+    Topic('/betty/joint_trajectory', 'trajectory_msgs/msg/JointTrajectory',
+          ('ik_node', 'drum_node'), ('bridge_node', 'sim_node')),
+    Topic('/betty/joint_command', 'sensor_msgs/msg/JointState', ('head_tracker_node',),
           ('bridge_node', 'sim_node')),
-    Topic('/betty/joint_command', 'sensor_msgs/msg/JointState', (),
-          ('bridge_node', 'sim_node')),
-    Topic('/joint_states', 'sensor_msgs/msg/JointState', ('bridge_node', 'sim_node'), ()),
+    Topic('/joint_states', 'sensor_msgs/msg/JointState', ('bridge_node', 'sim_node'),
+          ('ik_node', 'head_tracker_node', 'drum_node')),
+    Topic('/betty/drum_pattern', 'std_msgs/msg/String', (), ('drum_node',)),
+    Topic('/betty/drum_plan', 'std_msgs/msg/String', ('drum_node',), ()),
     Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray',
-          ('face_edge_node', 'path_planner_node', 'ik_node', 'bridge_node', 'sim_node'), ()),
+          ('face_edge_node', 'path_planner_node', 'ik_node', 'head_tracker_node', 'drum_node',
+           'bridge_node', 'sim_node'), ()),
 )
+# The twin also offers, when asked: /camera/image_raw from its head camera (camera_rate_hz > 0)
+# and /betty/drum_hits (drums:=true); the robot has the webcam and no hit sensing.
 
 
 class NodeNotFound(RuntimeError):

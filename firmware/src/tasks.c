@@ -39,6 +39,8 @@ static volatile uint16_t kernel_bad_modes;            /* KERNEL frames with a ba
 /* -- per task --------------------------------------------------------------------------- */
 static proto_decoder_t pc_dec;
 static volatile uint8_t pc_wake_need;                 /* P: PC task, C: idle task */
+static volatile uint8_t pc_sync_left;                 /* P: PC task, C: torque task */
+static volatile uint8_t cmd_steps;                    /* bit TASKS_PC / _SERVO: in a step */
 static uint32_t idle_last_toggle;
 
 enum { SERVO_WAIT_GOAL, SERVO_WAIT_BUS, SERVO_WAIT_TX };
@@ -129,6 +131,8 @@ void tasks_init(void)
     kernel_bad_modes = 0;
     proto_decoder_init(&pc_dec, PROTO_ACCEPT_TO_FW);
     pc_wake_need = PROTO_LEN_KERNEL;
+    pc_sync_left = 0;
+    cmd_steps = 0;
     idle_last_toggle = port_time_ticks();
     servo_state = SERVO_WAIT_GOAL;
     tq_state = TQ_WAIT_ROOM;
@@ -162,14 +166,15 @@ static bool torque_reply_in(void)
  * exchange is over) the servo task is waiting for, a SYNC_WRITE whose transmit ended. */
 static bool command_work_waiting(void)
 {
-    if (queue_ring_count(&tasks_pc_rx) >= pc_wake_need) {
-        return true;
+    if (cmd_steps != 0u || queue_ring_count(&tasks_pc_rx) >= pc_wake_need) {
+        return true;                 /* (a PC or servo step the tick cut short, too) */
     }
     switch (servo_state) {
     case SERVO_WAIT_GOAL:
         return goals_tail != goals_head;
     case SERVO_WAIT_BUS:
         return (bus_owner == 0u && bus_waiter != TASKS_TORQUE + 1u)
+               || bus_owner == TASKS_SERVO + 1u
                || (bus_owner == TASKS_TORQUE + 1u && torque_reply_in());
     case SERVO_WAIT_TX:
     default:
@@ -234,10 +239,29 @@ static bool pc_handle(uint8_t cmd)
     return true;
 }
 
+/* Mark a command task's step as running (the idle task yields while one is cut short). */
+static void cmd_step_begin(uint8_t task)
+{
+    uint8_t s = port_irq_save();
+
+    cmd_steps |= (uint8_t)(1u << task);
+    port_irq_restore(s);
+}
+
+static void cmd_step_end(uint8_t task)
+{
+    uint8_t s = port_irq_save();
+
+    cmd_steps &= (uint8_t)~(1u << task);
+    port_irq_restore(s);
+}
+
 bool tasks_pc_step(void)
 {
     bool progress = false, moved = false, handed = false;
     uint8_t b;
+
+    cmd_step_begin(TASKS_PC);
 
     for (uint8_t n = 0; n < 32u && !handed && queue_ring_get_inline(&tasks_pc_rx, &b); n++) {
         uint8_t cmd = proto_decode_byte(&pc_dec, b);
@@ -247,6 +271,8 @@ bool tasks_pc_step(void)
         progress = true;
     }
     pc_wake_need = pc_bytes_to_frame_end();
+    pc_sync_left = ((pc_dec.state == PROTO_PAYLOAD || pc_dec.state == PROTO_CK)
+                    && pc_dec.cmd != PROTO_CMD_KERNEL) ? pc_wake_need : 0u;
     while (queue_ring_free(&tasks_pc_tx) > 0u && queue_ring_get(&tasks_report_q, &b)) {
         queue_ring_put(&tasks_pc_tx, b);
         moved = true;
@@ -254,12 +280,13 @@ bool tasks_pc_step(void)
     if (moved) {
         port_pc_tx_kick();
     }
+    cmd_step_end(TASKS_PC);
     /* a goal just queued: give up the CPU at once, the servo task is next in the ring */
     return (progress || moved) && !handed;
 }
 
 /* -- servo thread ----------------------------------------------------------------------- */
-bool tasks_servo_step(void)
+static bool servo_step(void)
 {
     switch (servo_state) {
     case SERVO_WAIT_GOAL: {
@@ -294,7 +321,36 @@ bool tasks_servo_step(void)
     }
 }
 
+bool tasks_servo_step(void)
+{
+    bool progress;
+
+    cmd_step_begin(TASKS_SERVO);
+    progress = servo_step();
+    cmd_step_end(TASKS_SERVO);
+    return progress;
+}
+
 /* -- torque thread ---------------------------------------------------------------------- */
+/* A SYNC_WRITE is about to need the free bus: a goal not yet sent, or a SYNC_WRITE frame
+ * that completes within TASKS_SYNC_SOON_BYTES more PC bytes (about one READ_DATA
+ * exchange). The torque task then leaves the bus to it instead of starting an exchange
+ * the SYNC_WRITE would wait for; when the servo task holds the bus the torque task queues
+ * as next in line as always, so a flood of SYNC_WRITEs cannot starve the torque rounds. */
+static bool sync_write_imminent(void)
+{
+    uint8_t left = pc_sync_left;
+
+    if (bus_owner != 0u || bus_waiter == TASKS_TORQUE + 1u) {
+        return false;
+    }
+    if (goals_tail != goals_head) {
+        return true;
+    }
+    return left != 0u
+           && (uint16_t)left <= (uint16_t)queue_ring_count(&tasks_pc_rx) + TASKS_SYNC_SOON_BYTES;
+}
+
 /* Apply a KERNEL request from the PC task, if one is pending. */
 static void torque_apply_kernel_request(void)
 {
@@ -446,7 +502,7 @@ bool tasks_torque_step(void)
         return true;
     case TQ_WAIT_BUS: {
         uint8_t packet[DXL_READ_PACKET_LEN];
-        if (!bus_acquire(TASKS_TORQUE + 1u)) {
+        if (sync_write_imminent() || !bus_acquire(TASKS_TORQUE + 1u)) {
             return false;
         }
         queue_ring_flush(&tasks_bus_rx);

@@ -43,6 +43,7 @@
 #define TASKS_GOALS 4u                    /* SYNC_WRITEs waiting for the servo task */
 #define TASKS_STATUS_EVERY 8u             /* a STATUS after every 8th TORQUE_REPORT */
 #define TASKS_REPLY_TIMEOUT_US 3000UL     /* a servo silent this long after READ_DATA */
+#define TASKS_SYNC_SOON_BYTES 4u          /* PC bytes ~ one READ_DATA exchange (0.7 ms) */
 
 enum { TASKS_IDLE = 0, TASKS_PC = 1, TASKS_SERVO = 2, TASKS_TORQUE = 3 };
 

@@ -383,6 +383,65 @@ static void test_idle_wakes_the_ring_for_a_command(void)
     CHECK(!tasks_idle_step());                                /* all done */
 }
 
+/* With the bus free, the torque task does not start a READ_DATA exchange when a
+ * SYNC_WRITE frame is about to complete (the SYNC_WRITE would wait for it), but it does
+ * when the frame is far from complete. */
+static void test_torque_leaves_the_bus_to_an_imminent_sync_write(void)
+{
+    uint8_t frame[PROTO_LEN_SYNC10];
+    proto_sync_t s = {100, {400, 400, 400, 550, 400, 400, 400, 400, 400, 400}};
+
+    proto_encode_sync10(&s, frame);
+    setup();
+    pc_send(frame, PROTO_LEN_SYNC10 - TASKS_SYNC_SOON_BYTES);
+    slice(tasks_pc_step);
+    slice(tasks_torque_step);
+    CHECK_EQ(fake_servos.reads, 0);                           /* left the bus alone */
+    pc_send(frame + PROTO_LEN_SYNC10 - TASKS_SYNC_SOON_BYTES, TASKS_SYNC_SOON_BYTES);
+    slice(tasks_pc_step);
+    slice(tasks_torque_step);
+    CHECK_EQ(fake_servos.reads, 0);                           /* a goal is waiting */
+    slice(tasks_servo_step);
+    CHECK_EQ(fake_servos.sync_writes, 1);                     /* at once: bus was free */
+    slice(tasks_torque_step);
+    CHECK_EQ(fake_servos.reads, 0);                           /* busy: next in line */
+    port_host_time = port_host_bus_busy_until;
+    slice(tasks_servo_step);
+    slice(tasks_servo_step);                                  /* cannot take it back */
+    slice(tasks_torque_step);
+    CHECK_EQ(fake_servos.reads, 1);
+
+    setup();
+    pc_send(frame, 10);                                       /* 15 bytes still to come */
+    slice(tasks_pc_step);
+    slice(tasks_torque_step);
+    CHECK_EQ(fake_servos.reads, 1);                           /* no reason to wait */
+}
+
+/* SYNC_WRITEs without a pause never starve the torque rounds (the servo and torque tasks
+ * take turns on the bus). */
+static void test_sync_write_flood_does_not_starve_the_torque_task(void)
+{
+    uint8_t frame[PROTO_LEN_SYNC10];
+    proto_sync_t s = {100, {400, 400, 400, 550, 400, 400, 400, 400, 400, 400}};
+    uint32_t t_frame = 0, sent = 0;
+
+    setup();
+    for (int k = 0; port_host_time < 200000u * (PORT_TIME_HZ / 1000000UL); k++) {
+        if ((int32_t)(port_host_time - t_frame) >= 0) {       /* a frame every 4.75 ms */
+            s.pos[3] = (uint16_t)(500 + k % 50);
+            proto_encode_sync10(&s, frame);
+            pc_send(frame, sizeof frame);
+            sent++;
+            t_frame = port_host_time + 4750u * (PORT_TIME_HZ / 1000000UL);
+        }
+        run(1, 0, 50);
+    }
+    CHECK(sent >= 40);
+    CHECK(fake_servos.sync_writes + 1u >= sent);              /* every frame applied */
+    CHECK(reports >= 3);                                      /* and the rounds go on */
+}
+
 static void test_idle_led(void)
 {
     setup();
@@ -403,6 +462,8 @@ int main(void)
     test_garbage_and_overflow();
     test_stack_fault_reported_at_once();
     test_idle_wakes_the_ring_for_a_command();
+    test_torque_leaves_the_bus_to_an_imminent_sync_write();
+    test_sync_write_flood_does_not_starve_the_torque_task();
     test_idle_led();
     return check_report("test_tasks");
 }

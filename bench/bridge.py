@@ -161,6 +161,14 @@ class Probe:
             self.ex.spin_once(timeout_sec=0.05)
         return len(self.joint_states) >= n + 3
 
+    def wait_for_command_subscriber(self, timeout_s):
+        """Until a bridge_node subscribes /betty/joint_command (DDS discovery is per
+        direction: /joint_states arriving does not mean our commands would)."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end and self.cmd_pub.get_subscription_count() < 1:
+            self.ex.spin_once(timeout_sec=0.05)
+        return self.cmd_pub.get_subscription_count() >= 1
+
     def close(self):
         self.node.destroy_node()
 
@@ -274,6 +282,8 @@ def measure_latency(sim, probe, tmp, proto, duration_s, bus_log, pc_log, kernel_
     try:
         if bridge is not None and not probe.wait_for_states(30.0):
             raise RuntimeError(f'no /joint_states from bridge_node: {bridge.log_text()[-1500:]}')
+        if bridge is not None and not probe.wait_for_command_subscriber(30.0):
+            raise RuntimeError('bridge_node never subscribed /betty/joint_command')
         probe.spin(0.5)
         home = units.goal_positions(M, M.pose('home'))
         end = time.monotonic() + duration_s

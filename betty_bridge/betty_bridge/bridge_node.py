@@ -5,6 +5,7 @@ Subscribes /betty/joint_trajectory (trajectory_msgs/JointTrajectory) and /betty/
 serial link; publishes /joint_states from the torque reports and /diagnostics.
 Thin ROS adapter: the state machine is `core.BridgeCore`, the port is `link.SerialLink`.
 """
+import sys
 import threading
 import time
 
@@ -261,7 +262,14 @@ def _check(name, value):
     return ''
 
 
+# The GIL is handed to a waiting thread after this long at most (CPython's default is
+# 5 ms): the link's writer thread, woken to pace the next frame, must not wait for the
+# executor thread for longer than a frame lasts on the line (2.4 ms for the paper's 14 bytes).
+GIL_SWITCH_INTERVAL_S = 0.0005
+
+
 def main(args=None):
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     # rclpy.init() of this rclpy returns no context manager: init and try_shutdown by hand
     rclpy.init(args=args)
     node = None

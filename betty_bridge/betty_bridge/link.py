@@ -6,12 +6,17 @@ No rclpy. `SerialLink` owns the port; nothing it does blocks the caller:
   `serial.serial_for_url`), reads whatever arrives, feeds the `StreamDecoder` and hands the
   decoded frames with their arrival time to `on_frames`; on an error or a vanished port it
   closes, reports the state through `on_state` and reopens with exponential backoff;
-* a writer thread sends frames. SYNC_WRITE goes through a one-frame "latest" slot: a newer
-  frame supersedes one not yet written (a stale goal is worth nothing), and the count of
-  superseded frames says the link was asked for more than it carries. Other frames
-  (KERNEL) queue in order. Writes are paced to the line rate (bytes x bits_per_byte / baud),
-  at most one frame ahead of the line, so no backlog builds in OS buffers, where it would
-  only add latency.
+* `send()` writes a frame at once, from the caller's thread, when the line has room for
+  it (nothing queued, the pacing below allows it): a command does not wait for a thread
+  hand-off (with the GIL, waking the writer thread could cost milliseconds). Otherwise a
+  writer thread sends it when the line has room. SYNC_WRITE goes through a one-frame
+  "latest" slot: a newer frame supersedes one not yet written (a stale goal is worth
+  nothing), and the count of superseded frames says the link was asked for more than it
+  carries. Other frames (KERNEL) queue in order. Writes are paced to the line rate
+  (bytes x bits_per_byte / baud), at most one frame ahead of the line, so no backlog builds
+  in OS buffers, where it would only add latency. pyserial's POSIX `write()` hands the
+  bytes to the kernel at once (no user-space buffer, so nothing to flush; `flush()` would
+  be tcdrain, waiting for the line).
 """
 from __future__ import annotations
 
@@ -58,6 +63,11 @@ class SerialLink:
 
         self._lock = threading.Lock()
         self._wake = threading.Condition(self._lock)
+        # one write() at a time, and the pacing state: when the line will have sent
+        # everything written so far, and how far ahead of it we write (one frame)
+        self._write_lock = threading.Lock()
+        self._line_free_s = 0.0
+        self._ahead_s = 0.0
         self._stop = threading.Event()
         self._ser = None
         self._broken = False
@@ -76,6 +86,7 @@ class SerialLink:
         self.write_errors = 0
         self.write_timeouts = 0
         self.last_write_s = float('nan')   # monotonic time the last frame left write()
+        self.direct_writes = 0             # frames written by send() itself
 
     # -- public ---------------------------------------------------------------------------
     @property
@@ -110,22 +121,44 @@ class SerialLink:
         self.state = 'stopped'
 
     def send(self, frame: bytes, replace: bool = True) -> bool:
-        """Queue a frame; False (nothing queued) when the link is not connected.
+        """Send or queue a frame; False (nothing sent or queued) when not connected.
 
-        replace=True: the frame takes the one "latest" slot (SYNC_WRITE); replace=False:
-        it is queued in order after any other such frame (KERNEL).
+        Written at once from the caller's thread when nothing waits before it and the line
+        has room (the pacing allows it; the write is a kernel copy of a few bytes, it does
+        not wait for the line). Otherwise queued: replace=True, the frame takes the one
+        "latest" slot (SYNC_WRITE); replace=False, it is queued in order after any other
+        such frame (KERNEL).
         """
+        frame = bytes(frame)
         with self._lock:
             if self.state != 'connected':
                 return False
-            if replace:
-                if self._latest is not None:
-                    self.superseded += 1
-                self._latest = bytes(frame)
-            else:
-                self._fifo.append(bytes(frame))
-            self._wake.notify_all()
+            ser = self._ser
+            direct = (ser is not None and self._latest is None and not self._fifo
+                      and self._write_lock.acquire(blocking=False))
+            if not direct:
+                self._queue(frame, replace)
+                return True
+        try:
+            if self._line_free_s - self._ahead_s > time.monotonic():
+                with self._lock:                 # the line is busy: the writer paces it
+                    self._queue(frame, replace)
+                return True
+            self.direct_writes += 1
+            self._write(ser, frame)
+        finally:
+            self._write_lock.release()
         return True
+
+    def _queue(self, frame: bytes, replace: bool) -> None:
+        """Hand a frame to the writer thread (self._lock held)."""
+        if replace:
+            if self._latest is not None:
+                self.superseded += 1
+            self._latest = frame
+        else:
+            self._fifo.append(frame)
+        self._wake.notify_all()
 
     # -- threads --------------------------------------------------------------------------
     def _set_state(self, state: str, detail: str = '') -> None:
@@ -210,8 +243,6 @@ class SerialLink:
         return 'stopped'
 
     def _write_loop(self) -> None:
-        line_free_s = 0.0     # when the line will have sent everything written so far
-        ahead_s = 0.0         # the time one frame takes: how far ahead of the line we write
         while not self._stop.is_set():
             with self._lock:
                 while (not self._stop.is_set()
@@ -222,34 +253,39 @@ class SerialLink:
             # Pace to the line, one frame ahead: the next frame is written while the last is
             # still going out, so wake-up jitter never leaves the line idle, and no more than
             # one frame ever waits in OS buffers. A newer frame may arrive meanwhile.
-            wait_s = line_free_s - ahead_s - time.monotonic()
+            wait_s = self._line_free_s - self._ahead_s - time.monotonic()
             if wait_s > 0:
                 self._stop.wait(wait_s)
-            with self._lock:
-                ser = self._ser
-                if self._fifo:
-                    frame = self._fifo.popleft()
-                else:
-                    frame, self._latest = self._latest, None
-            if ser is None or frame is None:
-                continue
-            try:
-                ser.write(frame)
-            except serial.SerialTimeoutException:
-                self.write_timeouts += 1
-                continue
-            except (serial.SerialException, OSError, TypeError, AttributeError) as exc:
-                self.write_errors += 1
-                self.last_error = f'{exc}'
-                self._broken = True
-                _cancel(ser)
-                continue
-            now = time.monotonic()
-            self.last_write_s = now
-            self.frames_written += 1
-            self.bytes_written += len(frame)
-            ahead_s = len(frame) * self.byte_time_s()
-            line_free_s = max(now, line_free_s) + ahead_s
+                continue                         # look again: send() may have written
+            with self._write_lock:
+                with self._lock:
+                    ser = self._ser
+                    if self._fifo:
+                        frame = self._fifo.popleft()
+                    else:
+                        frame, self._latest = self._latest, None
+                if ser is not None and frame is not None:
+                    self._write(ser, frame)
+
+    def _write(self, ser, frame: bytes) -> None:
+        """write() one frame and advance the pacing (self._write_lock held)."""
+        try:
+            ser.write(frame)
+        except serial.SerialTimeoutException:
+            self.write_timeouts += 1
+            return
+        except (serial.SerialException, OSError, TypeError, AttributeError) as exc:
+            self.write_errors += 1
+            self.last_error = f'{exc}'
+            self._broken = True
+            _cancel(ser)
+            return
+        now = time.monotonic()
+        self.last_write_s = now
+        self.frames_written += 1
+        self.bytes_written += len(frame)
+        self._ahead_s = len(frame) * self.byte_time_s()
+        self._line_free_s = max(now, self._line_free_s) + self._ahead_s
 
 
 def _cancel(ser) -> None:

@@ -99,6 +99,37 @@ def test_latest_frame_supersedes_an_unsent_one():
         lk.stop()
 
 
+def test_send_writes_at_once_from_the_callers_thread_when_the_line_is_free():
+    # 57600 baud: a 25-byte frame takes 4.3 ms on the line. The first two frames are
+    # written inside send() itself (the second while the first goes out: one frame ahead);
+    # a third, sent at once, must wait for the line and goes through the writer thread.
+    got = []
+    lk = link.SerialLink('loop://', accept=p.TO_FIRMWARE, on_frames=lambda f, t: got.extend(f))
+    lk.start()
+    try:
+        assert wait_for(lambda: lk.connected)
+        callers = []
+        frames = [p.encode_sync_write_full([500 + i] * 10, 10) for i in range(3)]
+        for f in frames[:2]:
+            assert lk.send(f)
+            callers.append(lk.frames_written)     # counted before send() returned
+        assert callers == [1, 2]
+        assert lk.direct_writes == 2
+        assert lk.send(frames[2])
+        assert lk.direct_writes == 2              # queued: the line is busy
+        assert wait_for(lambda: lk.frames_written == 3)
+        assert wait_for(lambda: len(got) == 3)
+        assert [f.positions[0] for f in got] == [500, 501, 502]
+        # a KERNEL frame queued in order goes before a later SYNC_WRITE, whoever writes
+        assert wait_for(lambda: time.monotonic() > lk.last_write_s + 0.02)
+        assert lk.send(p.encode_kernel(1, 500), replace=False)
+        assert lk.send(frames[0])
+        assert wait_for(lambda: len(got) == 5)
+        assert got[3] == p.KernelCommand(1, 500) and got[4].positions[0] == 500
+    finally:
+        lk.stop()
+
+
 def test_callback_errors_do_not_kill_the_link():
     calls = []
 

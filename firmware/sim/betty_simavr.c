@@ -37,6 +37,7 @@
 #define F_CPU_HZ 16000000u
 #define SERVICE_PERIOD_CYCLES (F_CPU_HZ / 1000u) /* pty, stdin and pacing every 1 ms */
 #define BUS_GAP_CYCLES (F_CPU_HZ / 1000u)        /* a partial bus packet older than this is junk */
+#define REALTIME_LEAD_S 0.0002                   /* realtime: sleep when this far ahead */
 #define RETRY_CYCLES 8u                          /* wait for the firmware to empty UDRn */
 #define RING_SIZE 65536u
 #define OPCODE_RETI 0x9518u
@@ -512,7 +513,10 @@ static void realtime_pace(void)
 			(now.tv_nsec - H.wall_start.tv_nsec) * 1e-9;
 	double sim_s = cycles_to_s(H.avr->cycle - H.wall_start_cycle);
 	double ahead_s = sim_s - wall_s;
-	if (ahead_s > 0.002) {
+	/* Sleep as soon as the simulation leads the wall clock by more than 0.2 ms: the pty is
+	 * then serviced at an even ~1 ms of wall time, like a USB adapter's frames. (Letting it
+	 * lead by 2 ms bunched the services: a PC write waited up to 2 ms for one.) */
+	if (ahead_s > REALTIME_LEAD_S) {
 		struct timespec d = {.tv_sec = 0, .tv_nsec = (long)(ahead_s * 1e9)};
 		nanosleep(&d, NULL);
 	} else if (ahead_s < -0.1) {

@@ -276,6 +276,11 @@ def measure_latency(sim, probe, tmp, proto, duration_s, bus_log, pc_log, kernel_
         port.write(protocol.encode_kernel(protocol.KERNEL_MODE_FIXED, kernel_tick_hz))
         time.sleep(0.3)
     else:
+        if not kernel_tick_hz:
+            # back to the power-up state (earlier runs fixed the tick): adaptive from 10 Hz
+            with sim.serial(timeout=0.01) as p:
+                p.write(protocol.encode_kernel(protocol.KERNEL_MODE_ADAPTIVE, 10))
+                time.sleep(0.1)
         bridge = start_bridge(sim.port, tmp, f'latency_{proto}_{kernel_tick_hz}',
                               protocol=proto, rate_hz=50.0, kernel_tick_hz=kernel_tick_hz,
                               command_speed_rad_s=2.0)

@@ -10,7 +10,6 @@ from __future__ import annotations
 import dataclasses
 import os
 import pathlib
-import sys
 import time
 
 import cv2
@@ -27,15 +26,11 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from betty_bringup import graph
+from betty_bringup import job
 from betty_bringup import report as rep
+from betty_bringup.job import StageFailed
 
 STAGES = ('start', 'face', 'plan', 'ik', 'execute', 'save')
-
-
-class StageFailed(Exception):
-    def __init__(self, code: int, message: str):
-        super().__init__(message)
-        self.code = code
 
 
 @dataclasses.dataclass
@@ -57,16 +52,6 @@ class Observed:
     collisions: list = dataclasses.field(default_factory=list)
     efforts: dict = dataclasses.field(default_factory=dict)
     joint_samples: list = dataclasses.field(default_factory=list)
-
-
-def _values(status) -> dict:
-    out = {}
-    for kv in status.values:
-        try:
-            out[kv.key] = float(kv.value)
-        except ValueError:
-            out[kv.key] = kv.value
-    return out
 
 
 class DrawWatcher(Node):
@@ -104,9 +89,8 @@ class DrawWatcher(Node):
     def _on_diagnostics(self, msg):
         for status in msg.status:
             name, text = status.name, status.message
-            level = int.from_bytes(status.level, 'little') if isinstance(
-                status.level, bytes) else int(status.level)
-            values = _values(status)
+            level = job.diagnostic_level(status)
+            values = job.diagnostic_values(status)
             if name.startswith('face_edge_node') and 'no face' in text.lower():
                 self.seen.no_face = text
             elif name.startswith('ik_node') and level >= 2:
@@ -135,63 +119,15 @@ class DrawWatcher(Node):
     def endpoints_missing(self) -> list:
         """Which endpoints of the drawing pipeline are not discovered yet (empty = all)."""
         hw = f'{self.hardware}_node'
-        wanted = [('/betty/face_image', 'sub', 'face_edge_node'),
-                  ('/betty/face_edges', 'pub', 'face_edge_node'),
-                  ('/betty/face_edges', 'sub', 'path_planner_node'),
-                  ('/betty/drawing_path', 'pub', 'path_planner_node'),
-                  ('/betty/drawing_path', 'sub', 'ik_node'),
-                  ('/betty/joint_trajectory', 'pub', 'ik_node'),
-                  ('/betty/joint_trajectory', 'sub', hw),
-                  ('/joint_states', 'pub', hw)]
-        missing = []
-        for topic, kind, node in wanted:
-            infos = (self.get_subscriptions_info_by_topic(topic) if kind == 'sub'
-                     else self.get_publishers_info_by_topic(topic))
-            if node not in {i.node_name for i in infos}:
-                missing.append(f'{node} {kind} {topic}')
-        return missing
-
-
-class Progress:
-    """Progress on stderr: a redrawn line on a terminal, a line per step otherwise."""
-
-    def __init__(self, stream=sys.stderr):
-        self.stream = stream
-        self.tty = stream.isatty()
-        self.last = ('', -1)
-
-    def show(self, stage, fraction, eta_s=None):
-        line = rep.progress_line(stage, fraction, eta_s)
-        if self.tty:
-            self.stream.write('\r' + line)
-        else:
-            step = int(fraction * 10)
-            if (stage, step) == self.last:
-                return
-            self.last = (stage, step)
-            self.stream.write(line + '\n')
-        self.stream.flush()
-
-    def done(self):
-        if self.tty:
-            self.stream.write('\n')
-
-
-def _spin_until(node, condition, timeout_s, procs, on_tick=None):
-    """Spin until condition() is true; raise StageFailed if a process dies or time runs out."""
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        dead = [p for p in procs if not p.alive()]
-        if dead:
-            p = dead[0]
-            raise StageFailed(rep.EXIT_FAILED, f'{p.name} exited with code '
-                              f'{p.process.returncode}; its log: {p.log_path}')
-        rclpy.spin_once(node, timeout_sec=0.05)
-        if on_tick:
-            on_tick()
-    return True
+        return job.endpoints_missing(self, [
+            ('/betty/face_image', 'sub', 'face_edge_node'),
+            ('/betty/face_edges', 'pub', 'face_edge_node'),
+            ('/betty/face_edges', 'sub', 'path_planner_node'),
+            ('/betty/drawing_path', 'pub', 'path_planner_node'),
+            ('/betty/drawing_path', 'sub', 'ik_node'),
+            ('/betty/joint_trajectory', 'pub', 'ik_node'),
+            ('/betty/joint_trajectory', 'sub', hw),
+            ('/joint_states', 'pub', hw)])
 
 
 def run(args) -> int:
@@ -217,7 +153,7 @@ def run(args) -> int:
     hardware = 'bridge' if args.robot else 'sim'
     timings = {}
     report = {'image': str(image_path), 'hardware': hardware, 'protocol': args.protocol}
-    progress = Progress()
+    progress = job.Progress()
     t0 = time.monotonic()
     procs = _start_nodes(args, out, hardware)
     rclpy.init()
@@ -267,13 +203,13 @@ def _draw(args, w, procs, photo, out, report, timings, progress, t0):
     from betty_vision import image_msg
     seen = w.seen
     progress.show('start', 0.0)
-    if not _spin_until(w, lambda: not w.endpoints_missing(), args.start_timeout_s, procs):
+    if not job.spin_until(w, lambda: not w.endpoints_missing(), args.start_timeout_s, procs):
         raise StageFailed(rep.EXIT_FAILED, f'nodes not up after {args.start_timeout_s} s: '
                           f'waiting for {w.endpoints_missing()}')
     # Discovery is pairwise: this process seeing every endpoint does not mean the nodes
     # have matched each other yet, and a reliable volatile message sent before that is lost.
     settle_until = time.monotonic() + args.discovery_settle_s
-    _spin_until(w, lambda: time.monotonic() > settle_until, args.discovery_settle_s + 1, procs)
+    job.spin_until(w, lambda: time.monotonic() > settle_until, args.discovery_settle_s + 1, procs)
     timings['start'] = time.monotonic() - t0
 
     # -- face: one photo triggers one drawing ------------------------------------------------
@@ -282,7 +218,7 @@ def _draw(args, w, procs, photo, out, report, timings, progress, t0):
     t_photo = time.monotonic()
     w.face_pub.publish(msg)
     progress.show('face', 0.0)
-    answered = _spin_until(w, lambda: seen.edges is not None or seen.no_face, 30.0, procs)
+    answered = job.spin_until(w, lambda: seen.edges is not None or seen.no_face, 30.0, procs)
     if seen.no_face:
         raise StageFailed(rep.EXIT_NO_FACE, f'no face found in {report["image"]}: '
                           f'{seen.no_face}')
@@ -293,7 +229,7 @@ def _draw(args, w, procs, photo, out, report, timings, progress, t0):
 
     # -- plan -----------------------------------------------------------------------------
     progress.show('plan', 0.0)
-    if not _spin_until(w, lambda: seen.path is not None, 30.0, procs):
+    if not job.spin_until(w, lambda: seen.path is not None, 30.0, procs):
         raise StageFailed(rep.EXIT_FAILED, 'path_planner_node sent no plan within 30 s')
     timings['plan'] = seen.path_t - seen.edges_t
     if not seen.path.poses:
@@ -301,7 +237,7 @@ def _draw(args, w, procs, photo, out, report, timings, progress, t0):
 
     # -- ik -------------------------------------------------------------------------------
     progress.show('ik', 0.0)
-    if not _spin_until(w, lambda: seen.trajectory is not None or seen.rejected, 60.0, procs):
+    if not job.spin_until(w, lambda: seen.trajectory is not None or seen.rejected, 60.0, procs):
         raise StageFailed(rep.EXIT_FAILED, 'ik_node sent no trajectory within 60 s')
     if seen.rejected:
         raise StageFailed(rep.EXIT_FAILED, f'ik_node rejected the plan: {seen.rejected}')
@@ -334,7 +270,7 @@ def _draw(args, w, procs, photo, out, report, timings, progress, t0):
         return done and started and seen.progress_t > seen.trajectory_t
 
     budget_s = args.execute_timeout_s or max(120.0, 3.0 * duration_s + 60.0)
-    if not _spin_until(w, finished, budget_s, procs, on_tick=tick):
+    if not job.spin_until(w, finished, budget_s, procs, on_tick=tick):
         raise StageFailed(rep.EXIT_LINK_FAILURE if w.hardware == 'bridge' else rep.EXIT_FAILED,
                           f'trajectory not finished within {budget_s:.0f} s '
                           f'(progress {seen.progress.get("progress", 0.0)})')
@@ -361,10 +297,10 @@ def _duration_s(trajectory) -> float:
 
 
 def _call_save(w, procs):
-    if not _spin_until(w, w.save_client.service_is_ready, 10.0, procs):
+    if not job.spin_until(w, w.save_client.service_is_ready, 10.0, procs):
         raise StageFailed(rep.EXIT_FAILED, 'sim_node offers no /sim_node/save service')
     future = w.save_client.call_async(Trigger.Request())
-    if not _spin_until(w, future.done, 60.0, procs) or not future.result().success:
+    if not job.spin_until(w, future.done, 60.0, procs) or not future.result().success:
         message = future.result().message if future.done() else 'no answer in 60 s'
         raise StageFailed(rep.EXIT_FAILED, f'sim_node could not save the drawing: {message}')
 

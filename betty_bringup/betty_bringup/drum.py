@@ -38,7 +38,9 @@ from rclpy.qos import ReliabilityPolicy
 from std_msgs.msg import String
 
 from betty_bringup import graph
+from betty_bringup import job
 from betty_bringup import report as rep
+from betty_bringup.job import StageFailed
 
 EXIT_PLAYED = 0
 EXIT_UNPLAYABLE = 3
@@ -54,12 +56,6 @@ EXIT_REASONS = {
 MATCH_WINDOW_S = 0.15      # a hit this close to a planned note (same pad) can be its hit
 SAMPLE_RATE_HZ = 44100
 OUTPUTS = ('hits.json', 'timing.png', 'hits.wav')
-
-
-class StageFailed(Exception):
-    def __init__(self, code: int, message: str):
-        super().__init__(message)
-        self.code = code
 
 
 # -- pure parts: scoring, sound, plot --------------------------------------------------------
@@ -233,16 +229,6 @@ class Seen:
     collisions: dict = dataclasses.field(default_factory=dict)
 
 
-def _values(status) -> dict:
-    out = {}
-    for kv in status.values:
-        try:
-            out[kv.key] = float(kv.value)
-        except ValueError:
-            out[kv.key] = kv.value
-    return out
-
-
 class DrumWatcher(Node):
     """In-process observer: publishes the pattern, listens to plan, hits and diagnostics."""
 
@@ -264,17 +250,17 @@ class DrumWatcher(Node):
 
     def _on_diagnostics(self, msg):
         for status in msg.status:
-            level = int.from_bytes(status.level, 'little') if isinstance(
-                status.level, bytes) else int(status.level)
+            level = job.diagnostic_level(status)
             if status.name.startswith('drum_node') and level >= 2:
                 self.seen.rejected = status.message
             elif status.name == f'{self.hardware}/trajectory':
-                self.seen.progress = _values(status)
+                self.seen.progress = job.diagnostic_values(status)
                 self.seen.progress_t = time.monotonic()
             elif status.name == f'{self.hardware}/collisions':
-                self.seen.collisions = dict(_values(status), message=status.message)
+                self.seen.collisions = dict(job.diagnostic_values(status), message=status.message)
             elif status.name.startswith(self.hardware) and 'link' in status.name:
-                self.seen.link = dict(_values(status), level=level, message=status.message)
+                self.seen.link = dict(job.diagnostic_values(status), level=level,
+                                      message=status.message)
 
     def endpoints_missing(self) -> list:
         hw = f'{self.hardware}_node'
@@ -284,29 +270,7 @@ class DrumWatcher(Node):
                   ('/betty/joint_trajectory', 'sub', hw)]
         if self.hardware == 'sim':
             wanted.append(('/betty/drum_hits', 'pub', hw))
-        missing = []
-        for topic, kind, node in wanted:
-            infos = (self.get_subscriptions_info_by_topic(topic) if kind == 'sub'
-                     else self.get_publishers_info_by_topic(topic))
-            if node not in {i.node_name for i in infos}:
-                missing.append(f'{node} {kind} {topic}')
-        return missing
-
-
-def _spin_until(node, condition, timeout_s, procs, on_tick=None):
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        dead = [p for p in procs if not p.alive()]
-        if dead:
-            p = dead[0]
-            raise StageFailed(rep.EXIT_FAILED, f'{p.name} exited with code '
-                              f'{p.process.returncode}; its log: {p.log_path}')
-        rclpy.spin_once(node, timeout_sec=0.05)
-        if on_tick:
-            on_tick()
-    return True
+        return job.endpoints_missing(self, wanted)
 
 
 def _start_nodes(args, out, hardware):
@@ -341,8 +305,7 @@ def run(args):
         (out / stale).unlink(missing_ok=True)
     os.environ.setdefault('MUJOCO_GL', 'egl')
     hardware = 'bridge' if args.robot else 'sim'
-    from betty_bringup.draw import Progress
-    progress = Progress()
+    progress = job.Progress()
     procs = _start_nodes(args, out, hardware)
     rclpy.init()
     watcher = DrumWatcher(hardware)
@@ -368,17 +331,17 @@ def run(args):
 def _play(args, w, procs, pattern_path, out, result, progress):
     seen = w.seen
     progress.show('start', 0.0)
-    if not _spin_until(w, lambda: not w.endpoints_missing(), args.start_timeout_s, procs):
+    if not job.spin_until(w, lambda: not w.endpoints_missing(), args.start_timeout_s, procs):
         raise StageFailed(rep.EXIT_FAILED, f'nodes not up after {args.start_timeout_s} s: '
                           f'waiting for {w.endpoints_missing()}')
     settle = time.monotonic() + args.discovery_settle_s
-    _spin_until(w, lambda: time.monotonic() > settle, args.discovery_settle_s + 1, procs)
+    job.spin_until(w, lambda: time.monotonic() > settle, args.discovery_settle_s + 1, procs)
 
     progress.show('plan', 0.0)
     w.pattern_pub.publish(String(data=str(pattern_path)))
-    if not _spin_until(w, lambda: seen.plan is not None or seen.rejected, 60.0, procs):
+    if not job.spin_until(w, lambda: seen.plan is not None or seen.rejected, 60.0, procs):
         raise StageFailed(rep.EXIT_FAILED, 'drum_node sent no plan within 60 s')
-    _spin_until(w, lambda: seen.plan is not None, 1.0, procs)
+    job.spin_until(w, lambda: seen.plan is not None, 1.0, procs)
     if seen.plan is not None:
         result['plan'] = {k: seen.plan[k] for k in ('offset_s', 'lead_s', 'duration_s')}
     if seen.plan is None or not seen.plan['ok']:
@@ -406,12 +369,12 @@ def _play(args, w, procs, pattern_path, out, result, progress):
 
     budget_s = args.execute_timeout_s or max(60.0, 3.0 * duration_s + 30.0)
     # sim_node and bridge_node both report sim|bridge/trajectory (progress, done, eta_s)
-    if not _spin_until(w, finished, budget_s, procs, on_tick=tick):
+    if not job.spin_until(w, finished, budget_s, procs, on_tick=tick):
         code = rep.EXIT_LINK_FAILURE if w.hardware == 'bridge' else rep.EXIT_FAILED
         raise StageFailed(code, f'the pattern did not finish within {budget_s:.0f} s '
                           f'(progress {seen.progress.get("progress", 0.0)})')
     # the last hits may still be in flight
-    _spin_until(w, lambda: False, 0.3, procs)
+    job.spin_until(w, lambda: False, 0.3, procs)
     progress.show('play', 1.0, 0.0)
 
     progress.show('save', 0.0)

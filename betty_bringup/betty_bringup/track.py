@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import collections
 import dataclasses
-import json
 import math
 import os
 import pathlib
@@ -30,6 +29,9 @@ import time
 
 import cv2
 import numpy as np
+
+from betty_bringup import job
+from betty_bringup import report as rep
 
 SETTLE_BAND = 0.10          # the issue's bound: |face centre - image centre| / image width
 TIGHT_BAND = 0.05           # a second, tighter settling time for the report
@@ -243,10 +245,6 @@ def pick_frames(frames: list, count: int = SHEET_FRAMES) -> list:
 
 
 # -- the job (ROS) ----------------------------------------------------------------------------
-def _values(status) -> dict:
-    return {kv.key: kv.value for kv in status.values}
-
-
 def _num(text):
     try:
         return float(text)
@@ -305,20 +303,8 @@ def run(args) -> tuple:
         report['node_exit_codes'] = graph.stop_all(procs)
         report['exit'] = {'code': code, 'reason': reason}
         report['wall_s'] = time.monotonic() - t0
-        (out / 'track.json').write_text(json.dumps(_clean(report), indent=2) + '\n')
+        rep.write_report(out / 'track.json', report)
     return code, reason
-
-
-def _clean(value):
-    if isinstance(value, dict):
-        return {str(k): _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    if isinstance(value, (np.floating, float)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    return value
 
 
 def _make_watcher(args):
@@ -349,7 +335,7 @@ def _make_watcher(args):
         def _on_diag(self, msg):
             for status in msg.status:
                 if status.name.startswith('head_tracker_node') and self.recording:
-                    v = _values(status)
+                    v = job.diagnostic_values(status)
                     if 'stamp_s' in v and 'mode' in v:
                         self.rows.append(v)
                         self._keep(round(float(v['stamp_s']), 4))
@@ -396,40 +382,26 @@ def _make_watcher(args):
     return TrackWatcher()
 
 
-def _spin_until(node, condition, timeout_s, procs):
-    import rclpy
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        dead = [p for p in procs if not p.alive()]
-        if dead:
-            raise RuntimeError(f'{dead[0].name} exited with code {dead[0].process.returncode}; '
-                               f'its log: {dead[0].log_path}')
-        rclpy.spin_once(node, timeout_sec=0.05)
-    return True
-
-
 def _follow(args, w, procs, out, report, t0) -> tuple:
     from std_srvs.srv import Trigger
     try:
-        if not _spin_until(w, lambda: not w.missing() and w.camera_frames > 0
+        if not job.spin_until(w, lambda: not w.missing() and w.camera_frames > 0
                            and w.reset_client.service_is_ready(), args.start_timeout_s, procs):
             return EXIT_FAILED, (f'nodes not up after {args.start_timeout_s} s: waiting for '
                                  f'{w.missing() or "camera frames"}')
         report['start_wall_s'] = time.monotonic() - t0
         future = w.reset_client.call_async(Trigger.Request())
-        if not _spin_until(w, future.done, 10.0, procs) or not future.result().success:
+        if not job.spin_until(w, future.done, 10.0, procs) or not future.result().success:
             return EXIT_FAILED, 'sim_node did not reset'
         w.recording = True
         t_run = time.monotonic()
         budget_s = 3.0 * args.duration_s + 30.0
-        if not _spin_until(w, lambda: w.sim_time_s() >= args.duration_s, budget_s, procs):
+        if not job.spin_until(w, lambda: w.sim_time_s() >= args.duration_s, budget_s, procs):
             return EXIT_FAILED, (f'the twin reached {w.sim_time_s():.1f} s of sim time in '
                                  f'{budget_s:.0f} s wall')
         run_wall_s = time.monotonic() - t_run
-    except RuntimeError as exc:
-        return EXIT_FAILED, str(exc)
+    except job.StageFailed as exc:
+        return exc.code, str(exc)
     rows = sorted((r for r in w.rows if _num(r.get('stamp_s')) is not None
                    and _num(r['stamp_s']) <= args.duration_s),
                   key=lambda r: _num(r['stamp_s']))

@@ -1,0 +1,92 @@
+"""What every `betty` job (draw, drum, track) does the same way while it follows the graph.
+
+Stage failures with an exit code, reading DiagnosticStatus values, spinning until a condition
+holds while watching the node processes, the discovery check, and the progress line.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import rclpy
+
+from betty_bringup import report as rep
+
+
+class StageFailed(Exception):
+    """A stage of a job cannot go on; `code` is the job's exit code."""
+
+    def __init__(self, code: int, message: str):
+        super().__init__(message)
+        self.code = code
+
+
+def diagnostic_values(status) -> dict:
+    """A DiagnosticStatus's key/values, numbers as floats and the rest as text."""
+    out = {}
+    for kv in status.values:
+        try:
+            out[kv.key] = float(kv.value)
+        except ValueError:
+            out[kv.key] = kv.value
+    return out
+
+
+def diagnostic_level(status) -> int:
+    """0 OK, 1 WARN, 2 ERROR, 3 STALE (the level arrives as bytes in rclpy)."""
+    level = status.level
+    return int.from_bytes(level, 'little') if isinstance(level, bytes) else int(level)
+
+
+def spin_until(node, condition, timeout_s, procs, on_tick=None) -> bool:
+    """Spin until condition() is true (-> True) or timeout_s passes (-> False); raise
+    StageFailed if one of the node processes exits meanwhile."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        dead = [p for p in procs if not p.alive()]
+        if dead:
+            p = dead[0]
+            raise StageFailed(rep.EXIT_FAILED, f'{p.name} exited with code '
+                              f'{p.process.returncode}; its log: {p.log_path}')
+        rclpy.spin_once(node, timeout_sec=0.05)
+        if on_tick:
+            on_tick()
+    return True
+
+
+def endpoints_missing(node, wanted) -> list:
+    """wanted: (topic, 'pub' | 'sub', node name) triples; -> those not discovered yet."""
+    missing = []
+    for topic, kind, name in wanted:
+        infos = (node.get_subscriptions_info_by_topic(topic) if kind == 'sub'
+                 else node.get_publishers_info_by_topic(topic))
+        if name not in {i.node_name for i in infos}:
+            missing.append(f'{name} {kind} {topic}')
+    return missing
+
+
+class Progress:
+    """Progress on stderr: a redrawn line on a terminal, a line per step otherwise."""
+
+    def __init__(self, stream=sys.stderr):
+        self.stream = stream
+        self.tty = stream.isatty()
+        self.last = ('', -1)
+
+    def show(self, stage, fraction, eta_s=None):
+        line = rep.progress_line(stage, fraction, eta_s)
+        if self.tty:
+            self.stream.write('\r' + line)
+        else:
+            step = int(fraction * 10)
+            if (stage, step) == self.last:
+                return
+            self.last = (stage, step)
+            self.stream.write(line + '\n')
+        self.stream.flush()
+
+    def done(self):
+        if self.tty:
+            self.stream.write('\n')

@@ -1,0 +1,72 @@
+"""The helpers every betty job shares: diagnostics, spinning, discovery, progress."""
+import io
+import time
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import KeyValue
+import pytest
+import rclpy
+from std_msgs.msg import String
+
+from betty_bringup import job
+from betty_bringup import report as rep
+
+
+@pytest.fixture(scope='module')
+def node():
+    rclpy.init()
+    n = rclpy.create_node('job_probe')
+    yield n
+    n.destroy_node()
+    rclpy.shutdown()
+
+
+class ExitedProcessDouble:
+    """Test double of graph.NodeProcess whose process has exited with code 7."""
+    name, log_path = 'twin_double', '/tmp/twin_double.log'
+
+    class process:
+        returncode = 7
+
+    def alive(self):
+        return False
+
+
+def test_diagnostic_values_and_level():
+    status = DiagnosticStatus(level=DiagnosticStatus.WARN, name='sim/kernel', values=[
+        KeyValue(key='tick_hz', value='495'), KeyValue(key='pid', value='libbetty_pid.so')])
+    assert job.diagnostic_values(status) == {'tick_hz': 495.0, 'pid': 'libbetty_pid.so'}
+    assert job.diagnostic_level(status) == 1
+
+
+def test_spin_until_times_out_with_false(node):
+    t0 = time.monotonic()
+    assert job.spin_until(node, lambda: False, 0.3, []) is False
+    assert 0.3 <= time.monotonic() - t0 < 2.0
+
+
+def test_spin_until_names_a_process_that_died(node):
+    with pytest.raises(job.StageFailed, match='twin_double exited with code 7') as info:
+        job.spin_until(node, lambda: False, 5.0, [ExitedProcessDouble()])
+    assert info.value.code == rep.EXIT_FAILED
+
+
+def test_endpoints_missing_sees_discovered_endpoints(node):
+    wanted = [('/job_probe_topic', 'pub', 'job_probe'), ('/job_probe_topic', 'sub', 'job_probe')]
+    assert job.endpoints_missing(node, wanted) == ['job_probe pub /job_probe_topic',
+                                                   'job_probe sub /job_probe_topic']
+    pub = node.create_publisher(String, '/job_probe_topic', 10)
+    sub = node.create_subscription(String, '/job_probe_topic', lambda m: None, 10)
+    assert job.spin_until(node, lambda: not job.endpoints_missing(node, wanted), 10.0, [])
+    node.destroy_publisher(pub)
+    node.destroy_subscription(sub)
+
+
+def test_progress_prints_a_line_per_tenth_when_not_a_terminal():
+    out = io.StringIO()
+    progress = job.Progress(out)
+    for k in range(101):
+        progress.show('execute', k / 100.0, 10.0)
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 11
+    assert lines[0].startswith('[....') and lines[-1].startswith('[####')

@@ -85,8 +85,8 @@ def main(argv=None) -> int:
             code, reason = exc.code, str(exc)
         print(f'betty draw: exit {code}: {reason}', file=sys.stderr)
         if code == 0:
-            print(f'betty draw: wrote {args.out}/edges.png plan.svg drawing.png render.png '
-                  f'report.json', file=sys.stderr)
+            files = 'edges.png plan.svg drawing.png ' + ('' if args.robot else 'render.png ')
+            print(f'betty draw: wrote {args.out}/{files}report.json', file=sys.stderr)
         return code
     if args.command == 'track':
         from betty_bringup import track

@@ -332,7 +332,18 @@ def _fill_report(report, seen, out, duration_s, args):
     mapping = planner.SheetMapping.fit(area, seen.edges.shape)
     edge_raster = metrics.points_raster(planner.edge_points_mm(seen.edges, mapping), sheet_mm,
                                         px_per_mm)
-    drawing = cv2.imread(str(out / 'drawing.png'), cv2.IMREAD_GRAYSCALE)
+    if seen.joint_samples:
+        # the robot has no eye on the sheet: draw what its servos report the pen did
+        names = model.arm_joint_names('right')
+        q = np.array([[s[n] for n in names] for s in seen.joint_samples
+                      if all(n in s for n in names)])
+        ink = rep.ink_from_joint_samples(q, model, fk, drawing_path.torso_to_sheet)
+        cv2.imwrite(str(out / 'drawing.png'),
+                    255 - metrics.rasterize(ink, sheet_mm, px_per_mm))
+        report['drawing_source'] = 'servo Present Position reports (FK of /joint_states)'
+    drawing_file = out / 'drawing.png'
+    drawing = (cv2.imread(str(drawing_file), cv2.IMREAD_GRAYSCALE)
+               if drawing_file.is_file() else None)
     if drawing is not None:
         ink = _ink_mask(drawing, plan_raster.shape)
         report['fidelity_vs_edges'] = metrics.fidelity(ink, edge_raster, px_per_mm)

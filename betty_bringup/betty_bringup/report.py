@@ -57,6 +57,27 @@ def quantised_strokes(strokes_mm, model, protocol: str, to_torso, to_sheet, fk, 
     return out
 
 
+def ink_from_joint_samples(q_rad, model, fk, to_sheet, contact_tol_m: float = 0.0015) -> list:
+    """Right-arm joint samples (N, 3) [rad], in time order -> the strokes the pen drew, in
+    sheet mm: runs of samples whose pen tip (FK) is within contact_tol_m of the sheet.
+
+    On the robot this is what the servos' own Present Position reports say the pen did.
+    """
+    q = np.asarray(q_rad, dtype=float).reshape(-1, 3)
+    if len(q) == 0:
+        return []
+    tip = fk(q, arm='right')
+    touching = np.abs(tip[:, 1] - model.board.top_y_m) <= contact_tol_m
+    strokes, start = [], None
+    for k, down in enumerate(np.append(touching, False)):
+        if down and start is None:
+            start = k
+        elif not down and start is not None:
+            strokes.append(to_sheet(tip[start:k], model))
+            start = None
+    return strokes
+
+
 def peak_torques(efforts_nm: dict, model) -> dict:
     """joint -> {peak_nm, stall_nm, fraction} from the largest |effort| seen per joint."""
     out = {}

@@ -85,3 +85,20 @@ def test_every_exit_code_has_a_reason():
     for code in (rep.EXIT_DRAWN, rep.EXIT_FAILED, rep.EXIT_BAD_ARGUMENTS, rep.EXIT_NO_FACE,
                  rep.EXIT_LINK_FAILURE, rep.EXIT_INTERRUPTED):
         assert rep.EXIT_REASONS[code]
+
+
+def test_ink_from_joint_samples_follows_the_pen_on_the_sheet():
+    model = default()
+    down = drawing_path.sheet_to_torso(np.stack([np.linspace(20, 80, 61), np.full(61, 50.0)],
+                                                1), model)
+    up = drawing_path.sheet_to_torso([[80.0, 50.0], [20.0, 90.0]], model, lifted=True)
+    again = drawing_path.sheet_to_torso([[20.0, 90.0], [40.0, 90.0]], model)
+    path = np.concatenate([down, up, again])
+    sol = ik(path, arm='right')
+    assert np.all(sol.ok)
+    strokes = rep.ink_from_joint_samples(sol.q, model, fk, drawing_path.torso_to_sheet)
+    assert len(strokes) == 2
+    assert np.allclose(strokes[0][[0, -1]], [[20.0, 50.0], [80.0, 50.0]], atol=1e-6)
+    assert np.allclose(strokes[1], [[20.0, 90.0], [40.0, 90.0]], atol=1e-6)
+    assert rep.ink_from_joint_samples(np.zeros((0, 3)), model, fk,
+                                      drawing_path.torso_to_sheet) == []

@@ -18,6 +18,7 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <!-- mujoco (PyPI) is not a rosdep key: pip install mujoco (requirements.txt) -->
 
   <test_depend>python3-pytest</test_depend>

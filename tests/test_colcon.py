@@ -61,3 +61,26 @@ def test_installed_model_is_found_through_the_ament_index(install):
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     assert str(install / 'betty_description' / 'share') in result.stdout
+
+
+# import name -> the package.xml key a ROS install resolves it with (rosdep keys for Python
+# libraries); mujoco has no rosdep key and comes from pip (requirements.txt).
+ROSDEP_KEYS = {'cv2': 'python3-opencv', 'numpy': 'python3-numpy', 'yaml': 'python3-yaml',
+               'serial': 'python3-serial', 'scipy': 'python3-scipy',
+               'skimage': 'python3-skimage', 'matplotlib': 'python3-matplotlib'}
+ROS_PACKAGES = re.compile(r'^(rclpy|\w+_msgs|std_srvs|rcl_interfaces|builtin_interfaces|'
+                          r'ament_index_python|betty_\w+)$')
+
+
+@pytest.mark.parametrize('package', PACKAGES)
+def test_package_xml_declares_what_the_code_imports(package):
+    xml = (REPO / package / 'package.xml').read_text()
+    declared = set(re.findall(r'<(?:exec_)?depend>([^<]+)</', xml))
+    needed = set()
+    for source in (REPO / package / package).rglob('*.py'):
+        for name in re.findall(r'^\s*(?:from|import) (\w+)', source.read_text(), re.M):
+            if name in ROSDEP_KEYS:
+                needed.add(ROSDEP_KEYS[name])
+            elif ROS_PACKAGES.match(name) and name != package:
+                needed.add(name)
+    assert needed <= declared, f'{package}/package.xml lacks {sorted(needed - declared)}'

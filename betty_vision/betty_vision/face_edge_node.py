@@ -9,14 +9,11 @@ A photo with no face publishes nothing downstream: it logs "no face found" and r
 A malformed image message is rejected (ERROR on /diagnostics) and the node keeps running.
 Thin ROS adapter; the maths lives in face, edges, gate and image_msg.
 """
-import signal
 import time
 
 import cv2
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
@@ -26,8 +23,8 @@ from betty_vision import edges
 from betty_vision import face
 from betty_vision import gate
 from betty_vision import image_msg
-from betty_vision import middleware
 from betty_vision import params
+from betty_vision import spin
 
 DIAG_NAME = 'face_edge_node'
 
@@ -164,21 +161,8 @@ class FaceEdgeNode(Node):
 
 
 def main(args=None):
-    middleware.configure_large_images()
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = FaceEdgeNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        # a second SIGINT (Ctrl-C twice, or a supervisor that signals again) must not
-        # interrupt the clean-up and turn a clean exit into a traceback
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin.run(FaceEdgeNode, args)
+
 
 if __name__ == '__main__':
     main()

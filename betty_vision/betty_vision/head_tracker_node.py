@@ -15,15 +15,12 @@ max_dt_s (head_tracker.TrackerConfig) and min_face_px (face.DetectorConfig).
 A malformed image is rejected (ERROR on /diagnostics) and the node keeps running.
 """
 import dataclasses
-import signal
 import time
 
 import cv2
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.qos import qos_profile_sensor_data
@@ -35,7 +32,7 @@ from betty_vision import diagnostics
 from betty_vision import face
 from betty_vision import head_tracker
 from betty_vision import image_msg
-from betty_vision import middleware
+from betty_vision import spin
 
 DIAG_NAME = 'head_tracker_node: tracking'
 CLOCK_JUMP_S = 0.0          # a frame older than the last: the camera's clock was reset
@@ -186,21 +183,7 @@ class HeadTrackerNode(Node):
 
 
 def main(args=None):
-    middleware.configure_large_images()
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = HeadTrackerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        # a second SIGINT (Ctrl-C twice, or a supervisor that signals again) must not
-        # interrupt the clean-up and turn a clean exit into a traceback
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin.run(HeadTrackerNode, args)
 
 
 if __name__ == '__main__':

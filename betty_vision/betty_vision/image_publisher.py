@@ -7,11 +7,8 @@ running idle). A source that cannot be opened or read is logged and reported on
 /diagnostics (ERROR, repeated every second while it lasts); the node keeps running. SensorData QoS.
 Thin ROS adapter; reading lives in image_source, conversion in image_msg.
 """
-import signal
 
 from diagnostic_msgs.msg import DiagnosticArray
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
@@ -19,7 +16,7 @@ from sensor_msgs.msg import Image
 from betty_vision import diagnostics
 from betty_vision import image_msg
 from betty_vision import image_source
-from betty_vision import middleware
+from betty_vision import spin
 
 DIAG_NAME = 'image_publisher'
 
@@ -96,21 +93,8 @@ class ImagePublisher(Node):
 
 
 def main(args=None):
-    middleware.configure_large_images()
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ImagePublisher()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        # a second SIGINT (Ctrl-C twice, or a supervisor that signals again) must not
-        # interrupt the clean-up and turn a clean exit into a traceback
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin.run(ImagePublisher, args)
+
 
 if __name__ == '__main__':
     main()

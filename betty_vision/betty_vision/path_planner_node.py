@@ -10,7 +10,6 @@ that the graph learns the drawing is done, a WARN goes to /diagnostics, nothing 
 A malformed image is rejected (ERROR on /diagnostics) and the node keeps running.
 Thin ROS adapter; the maths lives in planner, drawing_path, svg and metrics.
 """
-import signal
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -18,8 +17,6 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
@@ -29,9 +26,9 @@ from betty_vision import diagnostics
 from betty_vision import drawing_path
 from betty_vision import image_msg
 from betty_vision import metrics
-from betty_vision import middleware
 from betty_vision import params
 from betty_vision import planner
+from betty_vision import spin
 from betty_vision import svg
 
 DIAG_NAME = 'path_planner_node'
@@ -149,21 +146,8 @@ class PathPlannerNode(Node):
 
 
 def main(args=None):
-    middleware.configure_large_images()
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PathPlannerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        # a second SIGINT (Ctrl-C twice, or a supervisor that signals again) must not
-        # interrupt the clean-up and turn a clean exit into a traceback
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin.run(PathPlannerNode, args)
+
 
 if __name__ == '__main__':
     main()

@@ -17,7 +17,6 @@ import dataclasses
 import json
 import math
 import pathlib
-import signal
 
 from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
@@ -26,8 +25,6 @@ from diagnostic_msgs.msg import KeyValue
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
@@ -39,6 +36,7 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 from betty_description import default
 from betty_kinematics import drum_pattern
 from betty_kinematics import drum_planner
+from betty_kinematics import spin
 
 STATUS_NAME = 'drum_node: pattern'
 HARDWARE_ID = 'betty_arms'
@@ -241,20 +239,7 @@ class DrumNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = DrumNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        # a second SIGINT (Ctrl-C twice, or a supervisor that signals again) must not
-        # interrupt the clean-up and turn a clean exit into a traceback
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin.run(DrumNode, args)
 
 
 if __name__ == '__main__':

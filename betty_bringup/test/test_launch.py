@@ -44,10 +44,17 @@ def declared_parameters(tmp_path_factory):
             while not client.service_is_ready() and time.monotonic() < deadline:
                 rclpy.spin_once(probe, timeout_sec=0.1)
             assert client.service_is_ready(), f'{executable} never came up: {proc.log_text()}'
-            future = client.call_async(ListParameters.Request())
-            while not future.done() and time.monotonic() < deadline:
-                rclpy.spin_once(probe, timeout_sec=0.1)
-            assert future.done(), f'{executable} did not answer list_parameters'
+            # a request sent before the service has matched the client's reply reader can go
+            # unanswered (discovery is pairwise): ask again, each time with a fresh deadline
+            future = None
+            for _ in range(10):
+                future = client.call_async(ListParameters.Request())
+                answer_by = time.monotonic() + 3.0
+                while not future.done() and time.monotonic() < answer_by:
+                    rclpy.spin_once(probe, timeout_sec=0.1)
+                if future.done():
+                    break
+            assert future.done(), f'{executable} did not answer list_parameters in 10 tries'
             cache[executable] = set(future.result().result.names)
         finally:
             proc.stop()

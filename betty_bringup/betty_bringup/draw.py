@@ -299,9 +299,9 @@ def _duration_s(trajectory) -> float:
 def _call_save(w, procs):
     if not job.spin_until(w, w.save_client.service_is_ready, 10.0, procs):
         raise StageFailed(rep.EXIT_FAILED, 'sim_node offers no /sim_node/save service')
-    future = w.save_client.call_async(Trigger.Request())
-    if not job.spin_until(w, future.done, 60.0, procs) or not future.result().success:
-        message = future.result().message if future.done() else 'no answer in 60 s'
+    result = job.call(w, w.save_client, Trigger.Request(), procs)
+    if result is None or not result.success:
+        message = result.message if result is not None else 'no answer in 60 s'
         raise StageFailed(rep.EXIT_FAILED, f'sim_node could not save the drawing: {message}')
 
 

@@ -56,6 +56,20 @@ def spin_until(node, condition, timeout_s, procs, on_tick=None) -> bool:
     return True
 
 
+def call(node, client, request, procs, tries: int = 4, per_try_s: float = 15.0):
+    """Call a service and wait for the answer (-> the response, or None if none came).
+
+    A request sent before the server has matched this client's reply reader can go
+    unanswered (discovery is pairwise), so it is sent again, up to `tries` times; use it for
+    idempotent services only (save, reset).
+    """
+    for _ in range(tries):
+        future = client.call_async(request)
+        if spin_until(node, future.done, per_try_s, procs):
+            return future.result()
+    return None
+
+
 def endpoints_missing(node, wanted) -> list:
     """wanted: (topic, 'pub' | 'sub', node name) triples; -> those not discovered yet."""
     missing = []

@@ -390,8 +390,8 @@ def _follow(args, w, procs, out, report, t0) -> tuple:
             return EXIT_FAILED, (f'nodes not up after {args.start_timeout_s} s: waiting for '
                                  f'{w.missing() or "camera frames"}')
         report['start_wall_s'] = time.monotonic() - t0
-        future = w.reset_client.call_async(Trigger.Request())
-        if not job.spin_until(w, future.done, 10.0, procs) or not future.result().success:
+        result = job.call(w, w.reset_client, Trigger.Request(), procs, per_try_s=3.0)
+        if result is None or not result.success:
             return EXIT_FAILED, 'sim_node did not reset'
         w.recording = True
         t_run = time.monotonic()

@@ -70,3 +70,28 @@ def test_progress_prints_a_line_per_tenth_when_not_a_terminal():
     lines = out.getvalue().splitlines()
     assert len(lines) == 11
     assert lines[0].startswith('[....') and lines[-1].startswith('[####')
+
+
+def test_call_gets_the_answer_of_a_service(node):
+    from std_srvs.srv import Trigger
+    calls = []
+
+    def serve(request, response):
+        calls.append(1)
+        response.success, response.message = True, f'call {len(calls)}'
+        return response
+
+    service = node.create_service(Trigger, '/job_probe_save', serve)
+    client = node.create_client(Trigger, '/job_probe_save')
+    assert job.spin_until(node, client.service_is_ready, 10.0, [])
+    result = job.call(node, client, Trigger.Request(), [], per_try_s=5.0)
+    assert result is not None and result.success and result.message.startswith('call ')
+    node.destroy_client(client)
+    node.destroy_service(service)
+
+
+def test_call_gives_none_when_nobody_answers(node):
+    from std_srvs.srv import Trigger
+    client = node.create_client(Trigger, '/job_probe_nobody')
+    assert job.call(node, client, Trigger.Request(), [], tries=2, per_try_s=0.2) is None
+    node.destroy_client(client)

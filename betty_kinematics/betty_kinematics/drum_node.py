@@ -24,7 +24,6 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from diagnostic_msgs.msg import KeyValue
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
@@ -142,7 +141,7 @@ class DrumNode(Node):
             error = check_parameter(name, self.get_parameter(name).value)
             if error:
                 raise ValueError(error)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_on_set_parameters_callback(spin.parameter_guard(check_parameter))
 
         self.model = default()
         self.kit = self.model.drum_kit()
@@ -160,13 +159,6 @@ class DrumNode(Node):
                                f'{", ".join(self.kit.pad_names)}')
 
     # -- parameters ------------------------------------------------------------------------
-    def _on_set_parameters(self, params):
-        for p in params:
-            error = check_parameter(p.name, p.value)
-            if error:
-                return SetParametersResult(successful=False, reason=error)
-        return SetParametersResult(successful=True)
-
     def strike_params(self) -> drum_planner.StrikeParams:
         return drum_planner.StrikeParams(**{
             f.name: float(self.get_parameter(f.name).value)
@@ -177,11 +169,9 @@ class DrumNode(Node):
 
     # -- callbacks ---------------------------------------------------------------------------
     def _on_joint_states(self, msg: JointState):
-        index = {n: i for i, n in enumerate(msg.name)}
-        if all(n in index for n in self.joint_names) and len(msg.position) == len(msg.name):
-            q = np.array([msg.position[index[n]] for n in self.joint_names], dtype=float)
-            if np.isfinite(q).all():
-                self._q_now = q
+        q = spin.joint_positions(msg, self.joint_names)
+        if q is not None:
+            self._q_now = q
 
     def _on_pattern(self, msg: String):
         try:

@@ -52,6 +52,23 @@ def test_four_bars_at_100_bpm_every_note_hit_on_its_pad_in_time(rock):
     assert np.allclose(np.diff(hihat), 0.3)
 
 
+def test_the_snare_is_played_by_both_hands(tmp_path):
+    # the fill's 16th notes on the snare come faster than one arm strikes: the hands
+    # alternate on it, and the twin's contacts say which hand hit
+    run = betty('drum', PATTERNS / 'rock_fill_100.txt', '--out', tmp_path, cwd=tmp_path)
+    assert run.returncode == 0, run.stderr[-3000:]
+    result = json.loads((tmp_path / 'hits.json').read_text())
+    notes = result['notes']
+    assert all(r['actual'] is not None for r in notes)
+    assert all(r['actual']['pad'] == r['planned']['pad'] for r in notes)
+    assert result['extra'] == [] and result['collisions']['count'] == 0
+    snare = sorted((r['planned']['pattern_t_s'], r['actual']['arm']) for r in notes
+                   if r['planned']['pad'] == 'snare')
+    assert {arm for _, arm in snare} == {'right', 'left'}
+    fill = [arm for t, arm in snare if t > 3.5]
+    assert len(fill) == 4 and all(a != b for a, b in zip(fill, fill[1:]))
+
+
 def test_outputs_plot_and_sound(rock):
     run, out = rock
     assert run.returncode == 0, run.stderr[-3000:]

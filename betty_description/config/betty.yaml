@@ -77,10 +77,13 @@ poses:
     l_shoulder_frontal: -1.5707963267948966
     l_elbow: -1.5707963267948966
 
-# Body geometry for the model (estimates), in frame torso.
+# Body geometry for the model (estimates), in frame torso. The torso box is the body's
+# collision envelope: 0.18 m wide (the shoulder points 0.06 m outboard of its sides, room for
+# the shoulder servos and brackets), its front face in the plane of the shoulder axes. A
+# wider or deeper box leaves the two hands no common place to strike (drum_kit below).
 body:
-  torso_size_m: [0.12, 0.30, 0.22]      # box: depth (x), height (y), width (z)
-  torso_center_m: [0.0, -0.16, 0.0]
+  torso_size_m: [0.12, 0.30, 0.18]      # box: depth (x), height (y), width (z)
+  torso_center_m: [-0.03, -0.16, 0.0]   # front face at x = t0_m, flush with the shoulder axes
   head_height_m: 0.12                   # head pan axis above O
   upper_arm_radius_m: 0.025
   forearm_radius_m: 0.022
@@ -146,16 +149,19 @@ twin:
   sheet_px_per_mm: 4             # raster of the sheet image
 
 # Drum kit of the drumming demo (paper §4.4: Betty played a Wii drum kit through Hydrogen).
-# Flat round pads lying face up. The arms' workspaces do not overlap at pad height: the
-# shoulder-lateral limits and the torso keep the right hand at z >= 0.14 m and the left at
-# z <= -0.14 m, so no pad can be in reach of both hands; each arm has two pads, within the
-# region where its hand comes down onto a pad at >= 20 deg forearm declination, clear of the
-# torso and at a downward speed its servos allow (betty_kinematics/patterns/README.md).
+# Flat round pads lying face up. Where the two hands can strike (the planner's reach map,
+# betty_kinematics/patterns/README.md): the elbows flex one way only, so a hand strikes
+# downwards only from a forearm at >= 20 deg declination, and with the shoulder-lateral
+# limits and the torso the two hands' striking regions overlap only in a strip on the
+# mid-plane (z = 0), x = 0.23..0.32 m, pad tops at y = -0.25..-0.20 m. The snare lies there
+# and is in reach of both arms (each strikes the side of the pad nearer to it); the hi-hat
+# and tom on the right (on risers on the drawing board) and the kick on the left are each
+# in reach of one arm: a second pad on the mid-plane fits only at the edge of both arms'
+# reach (fully stretched arms), where a 1 cm error in its placement puts it out of reach.
 # The pad nearer the body lies lower, so the forearm striking the far pad passes over it.
-# The right pads stand on risers on the drawing board, the left ones on the table. The
-# stick is the hand itself: the DH end point (the pen tip on the right arm, the rounded end
-# of the forearm on the left) strikes the pad. All numbers are estimates (the paper gives
-# none).
+# The stick is the hand itself: the DH end point (the pen tip on the right arm, the rounded
+# end of the forearm on the left) strikes the pad. All numbers are estimates (the paper
+# gives none).
 #   center_xz_m: pad centre [x, z] in frame torso [m]; radius_m: pad radius [m];
 #   top_y_m: height of the striking surface in frame torso [m]; thickness_m: pad thickness;
 #   instruments: Hydrogen instrument names that play this pad (case-insensitive).
@@ -163,7 +169,7 @@ drum_kit:
   pads:
     - {name: hihat, center_xz_m: [0.13, 0.25],  radius_m: 0.04, top_y_m: -0.28, thickness_m: 0.01, instruments: [Hihat, Hi-Hat, Closed HH, Open HH, Pedal HH, Ride, Ride Jazz, Ride Rock, Crash, Crash Jazz]}
     - {name: tom,   center_xz_m: [0.20, 0.18],  radius_m: 0.04, top_y_m: -0.25, thickness_m: 0.01, instruments: [Tom, Tom Hi, Tom Mid, Tom Low, Floor Tom]}
-    - {name: snare, center_xz_m: [0.20, -0.18], radius_m: 0.04, top_y_m: -0.25, thickness_m: 0.01, instruments: [Snare, Snare Rock, Snare Jazz, Stick, Hand Clap]}
+    - {name: snare, center_xz_m: [0.25, 0.0],   radius_m: 0.05, top_y_m: -0.24, thickness_m: 0.01, instruments: [Snare, Snare Rock, Snare Jazz, Stick, Hand Clap]}
     - {name: kick,  center_xz_m: [0.13, -0.25], radius_m: 0.04, top_y_m: -0.28, thickness_m: 0.01, instruments: [Kick, Bass Drum, Kick Drum]}
 
 # The twin's sitter (visual servoing, paper §4.5): a board with a face photo that stands in

@@ -135,7 +135,7 @@ class Infeasible:
     """A note that cannot be played: why, the time it needs and the time it has [s]."""
     index: int
     note: object
-    reason: str            # 'too_close', 'unreachable', 'too_many_at_once'
+    reason: str            # 'too_close', 'unreachable', 'too_many_at_once', 'arms_collide'
     needed_s: float
     available_s: float
     detail: str
@@ -484,6 +484,8 @@ def plan(pattern, model=None, params=None, start_q=None) -> DrumPlan:
                             fits = False
                             break
                         cost += sum(d for _, d in lines[arm].travel(g))
+                    if fits and not _arms_apart(kit, chosen, arms, notes, geo, lines):
+                        fits = False
                     if fits and (best is None or cost < best[0]):
                         best = (cost, chosen, arms)
             if best is not None:
@@ -532,7 +534,52 @@ def plan(pattern, model=None, params=None, start_q=None) -> DrumPlan:
                                   np.arange(0.0, end, 0.02), [end]]))
     t = t[np.concatenate([np.diff(t) > 1e-6, [True]])]     # the later of near-equal times
     q = np.concatenate([lines['right'].sample(t), lines['left'].sample(t)], -1)
+    clash = _arm_clashes(model, params, t, q, strikes)
+    if clash:
+        return DrumPlan(names, np.zeros(0), np.zeros((0, 6)), tuple(strikes), clash, offset,
+                        params)
     return DrumPlan(names, t, q, tuple(strikes), (), offset, params)
+
+
+def _arms_apart(kit, chosen, arms, notes, geo, lines) -> bool:
+    """Each chosen strike keeps `clearance_m` from the other arm: from its strike in the
+    same group, or else from where the other arm stands now."""
+    strike_q = {arm: geo[(arm, notes[k].pad)].q_rad for (k, _), arm in zip(chosen, arms)}
+    for arm, q in strike_q.items():
+        other = 'left' if arm == 'right' else 'right'
+        if other in strike_q:
+            qo = strike_q[other]
+            n = min(len(q), len(qo))
+            q, qo = q[:n], qo[:n]
+        else:
+            qo = np.broadcast_to(lines[other].q_now, q.shape)
+        qr, ql = (q, qo) if arm == 'right' else (qo, q)
+        if workspace.arms_gap(qr, ql, kit.model).min() < kit.params.clearance_m:
+            return False
+    return True
+
+
+def _arm_clashes(model, params, t, q, strikes) -> tuple:
+    """Infeasible entries, one per strike, where the sampled trajectory brings the two arms
+    closer than `clearance_m`: each clash is charged to the strike nearest to it in time."""
+    fine = np.arange(0.0, t[-1], 0.005)    # the plan is joint-linear between breakpoints
+    qf = np.stack([np.interp(fine, t, q[:, j]) for j in range(6)], -1)
+    gap = workspace.arms_gap(qf[:, :3], qf[:, 3:], model)
+    bad = np.flatnonzero(gap < params.clearance_m)
+    if not len(bad) or not strikes:
+        return ()
+    beats = np.array([s.t_s for s in strikes])
+    nearest = np.abs(fine[bad][:, None] - beats[None, :]).argmin(axis=1)
+    out = []
+    for i in np.unique(nearest):
+        at = bad[nearest == i]
+        k = at[np.argmin(gap[at])]
+        s = strikes[i]
+        out.append(Infeasible(s.index, s.note, 'arms_collide', math.inf, 0.0,
+                              f'the two arms would come within {1000 * gap[k]:.1f} mm of '
+                              f'each other (need {1000 * params.clearance_m:.0f} mm) at '
+                              f't = {fine[k]:.2f} s, while the {s.arm} arm plays it'))
+    return tuple(out)
 
 
 def joint_speed_excess(plan_: DrumPlan, model=None) -> float:

@@ -50,16 +50,27 @@ def box_distance(points, center, size) -> np.ndarray:
     return outside + np.minimum(d.max(axis=-1), 0.0)
 
 
-def link_segments(q, arm: str = 'right', model=None):
-    """(..., 3) joint angles -> dict link -> ((..., 3) start, (..., 3) end, radius [m])."""
+def link_segments(q, arm: str = 'right', model=None, pen: bool = False):
+    """(..., 3) joint angles -> dict link -> ((..., 3) start, (..., 3) end, radius [m]).
+
+    As the generated scene (betty_description/mjcf.py): the right forearm ends where the pen
+    leaves it (`pen_length_m` short of the tip; with pen=True the pen shaft follows to the
+    tip), the left forearm, which has no pen, ends one radius short of the tip (its rounded
+    end touches the DH end point).
+    """
     m = model if model is not None else _default_model()
     q = np.asarray(q, float)
     shoulder = np.broadcast_to(m.shoulder_offset_m(arm), q.shape)
     elbow = elbow_position(q, arm, model)
     tip = fk(q, arm, model)
-    pen_start = tip - (tip - elbow) * (m.body['pen_length_m'] / m.l1_m)
-    return {'upper_arm': (shoulder, elbow, m.body['upper_arm_radius_m']),
-            'forearm': (elbow, pen_start, m.body['forearm_radius_m'])}
+    radius = m.body['forearm_radius_m']
+    short = m.body['pen_length_m'] if arm == 'right' else radius
+    forearm_end = tip - (tip - elbow) * (short / m.l1_m)
+    links = {'upper_arm': (shoulder, elbow, m.body['upper_arm_radius_m']),
+             'forearm': (elbow, forearm_end, radius)}
+    if pen and arm == 'right':
+        links['pen'] = (forearm_end, tip, m.body['pen_radius_m'])
+    return links
 
 
 def clearance(q, arm: str = 'right', model=None) -> dict:
@@ -80,3 +91,37 @@ def clearance(q, arm: str = 'right', model=None) -> dict:
         for key, g in (('board', g_board), ('torso', g_torso)):
             gaps[key] = g if gaps[key] is None else np.minimum(gaps[key], g)
     return gaps
+
+
+def _segment_distance(a0, a1, b0, b1) -> np.ndarray:
+    """Closest distance between segments a0-a1 and b0-b1, each (..., 3) -> (...,) [m]."""
+    u, v, w = a1 - a0, b1 - b0, a0 - b0
+    uu = np.einsum('...i,...i', u, u)
+    vv = np.einsum('...i,...i', v, v)
+    uv = np.einsum('...i,...i', u, v)
+    uw = np.einsum('...i,...i', u, w)
+    vw = np.einsum('...i,...i', v, w)
+    den = uu * vv - uv * uv
+    safe = np.where(den > 1e-12, den, 1.0)
+    s = np.where(den > 1e-12, np.clip((uv * vw - vv * uw) / safe, 0.0, 1.0), 0.0)
+    t = np.clip((uv * s + vw) / np.where(vv > 1e-12, vv, 1.0), 0.0, 1.0)
+    s = np.clip((uv * t - uw) / np.where(uu > 1e-12, uu, 1.0), 0.0, 1.0)
+    d = (a0 + u * s[..., None]) - (b0 + v * t[..., None])
+    return np.linalg.norm(d, axis=-1)
+
+
+def arms_gap(q_right, q_left, model=None) -> np.ndarray:
+    """Smallest gap between the right arm's links and the left arm's, per configuration.
+
+    q_right, q_left: (..., 3) joint angles [rad] -> (...,) [m], negative = the capsules
+    overlap (the arms would collide).
+    """
+    m = model if model is not None else _default_model()
+    right = link_segments(q_right, 'right', m, pen=True).values()
+    left = link_segments(q_left, 'left', m).values()
+    gap = None
+    for a0, a1, ra in right:
+        for b0, b1, rb in left:
+            g = _segment_distance(a0, a1, b0, b1) - ra - rb
+            gap = g if gap is None else np.minimum(gap, g)
+    return gap

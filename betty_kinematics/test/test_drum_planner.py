@@ -1,8 +1,6 @@
 """drum_planner: strikes through the IK, within the speed limits; infeasible notes reported."""
-import copy
 import pathlib
 
-from betty_description.model import parse
 import numpy as np
 import pytest
 
@@ -45,10 +43,16 @@ def test_each_pad_has_a_strike_within_the_disc_clear_of_the_body():
             assert lowest.max() == pytest.approx(pad.top_y_m + P.raise_m, abs=1e-6)
             assert lowest.min() == pytest.approx(pad.top_y_m - P.press_m, abs=1e-6)
             assert workspace.clearance(g.q_rad, arm)['torso'].min() >= P.clearance_m
-    # the two arms' workspaces are disjoint at pad height: each pad belongs to one side
+    # the pad on the mid-plane is in reach of both arms, each striking its own side of it;
+    # the pads off the mid-plane belong to the arm on their side (betty.yaml drum_kit)
     for pad in KIT.pads:
-        side = 'right' if pad.center_xz_m[1] > 0 else 'left'
-        assert geo[(side, pad.name)] is not None
+        reach = {a for a in pl.ARMS if geo[(a, pad.name)] is not None}
+        if pad.center_xz_m[1] == 0.0:
+            assert reach == {'right', 'left'}, pad.name
+            assert geo[('right', pad.name)].point_m[2] > 0 > geo[('left', pad.name)].point_m[2]
+        else:
+            assert reach == {'right' if pad.center_xz_m[1] > 0 else 'left'}, pad.name
+    assert any(pad.center_xz_m[1] == 0.0 for pad in KIT.pads)
 
 
 def test_rock_beat_every_note_planned_within_speed_limits(rock):
@@ -99,12 +103,13 @@ def test_fast_roll_is_reported_with_the_time_needed_never_dropped():
 
 
 def test_notes_just_far_enough_apart_are_playable_and_closer_ones_not():
-    plan = pl.plan(grid('bpm 60\nsnare x...\n'))
+    # the kick is in reach of the left arm only
+    plan = pl.plan(grid('bpm 60\nkick x...\n'))
     need = P.down_s + P.after_s + 2 * P.rest_s
     ok_bpm = 60.0 / (need + 0.02)
-    assert pl.plan(grid(f'bpm {ok_bpm:.3f}\nsteps_per_beat 1\nsnare xxxx\n')).ok
+    assert pl.plan(grid(f'bpm {ok_bpm:.3f}\nsteps_per_beat 1\nkick xxxx\n')).ok
     too_fast = 60.0 / (need - 0.02)
-    bad = pl.plan(grid(f'bpm {too_fast:.3f}\nsteps_per_beat 1\nsnare xxxx\n'))
+    bad = pl.plan(grid(f'bpm {too_fast:.3f}\nsteps_per_beat 1\nkick xxxx\n'))
     assert not bad.ok and [b.index for b in bad.infeasible] == [1, 3]
     assert plan.ok
 
@@ -134,39 +139,45 @@ def test_start_pose_and_params_are_checked():
     assert plan.ok and np.allclose(plan.q_rad[0], start)
 
 
-def shared_pad_model():
-    """A variant robot with a narrower torso and more shoulder adduction, so that a pad on
-    the mid-plane is in reach of both hands (the default kit has none: see betty.yaml)."""
-    raw = copy.deepcopy(M.raw)
-    raw['body']['torso_size_m'] = [0.12, 0.30, 0.10]
-    for j in raw['joints']:
-        if j['name'] == 'r_shoulder_lateral':
-            j['min_rad'] = -1.2
-        if j['name'] == 'l_shoulder_lateral':
-            j['max_rad'] = 1.2
-    raw['drum_kit']['pads'].append({'name': 'center', 'center_xz_m': [0.25, 0.0],
-                                    'radius_m': 0.06, 'top_y_m': -0.26,
-                                    'thickness_m': 0.01, 'instruments': ['Conga']})
-    return parse(raw)
-
-
-def test_a_pad_both_arms_reach_is_played_by_the_arm_that_is_free():
-    m = shared_pad_model()
-    geo = pl.reach(m)
-    assert geo[('right', 'center')] is not None and geo[('left', 'center')] is not None
-    assert geo[('right', 'center')].point_m[2] > 0 > geo[('left', 'center')].point_m[2]
-    kit = m.drum_kit()
+def test_the_shared_pad_is_played_by_the_arm_that_is_free():
     # 8th notes at 240 bpm (0.125 s): faster than one arm's strike cycle, so they alternate
-    fast = pl.plan(dp.parse_grid('bpm 240\nsteps_per_beat 2\ncenter xxxxxxxx\n', kit=kit),
-                   model=m)
+    fast = pl.plan(grid('bpm 240\nsteps_per_beat 2\nsnare xxxxxxxx\n'))
     assert fast.ok, fast.report()
     arms = [s.arm for s in fast.strikes]
     assert all(a != b for a, b in zip(arms, arms[1:]))
+    assert pl.joint_speed_excess(fast) <= P.speed_fraction + 1e-9
+    # both hands over one pad: they stay clear of each other all the way
+    gap = workspace.arms_gap(fast.q_rad[:, :3], fast.q_rad[:, 3:])
+    assert gap.min() >= P.clearance_m
     # quarter notes at 60 bpm: one arm can play them all and does (no travel for the other)
-    slow = pl.plan(dp.parse_grid('bpm 60\nsteps_per_beat 1\ncenter xxxx\n', kit=kit), model=m)
+    slow = pl.plan(grid('bpm 60\nsteps_per_beat 1\nsnare xxxx\n'))
     assert slow.ok and len({s.arm for s in slow.strikes}) == 1
-    # a hi-hat note at the same time takes the right arm: the center goes to the left one
-    both = pl.plan(dp.parse_grid('bpm 60\nsteps_per_beat 1\ncenter x\nhihat x\n', kit=kit),
-                   model=m)
-    assert {(s.pad, s.arm) for s in both.strikes} == {('center', 'left'), ('hihat', 'right')}
-    assert pl.joint_speed_excess(fast, m) <= P.speed_fraction + 1e-9
+    # a hi-hat note at the same time takes the right arm: the snare goes to the left one
+    both = pl.plan(grid('bpm 60\nsteps_per_beat 1\nsnare x\nhihat x\n'))
+    assert {(s.pad, s.arm) for s in both.strikes} == {('snare', 'left'), ('hihat', 'right')}
+    # and a kick at the same time takes the left arm: the snare goes to the right one
+    both = pl.plan(grid('bpm 60\nsteps_per_beat 1\nsnare x\nkick x\n'))
+    assert {(s.pad, s.arm) for s in both.strikes} == {('snare', 'right'), ('kick', 'left')}
+
+
+def test_rock_beat_keeps_the_arms_apart(rock):
+    gap = workspace.arms_gap(rock.q_rad[:, :3], rock.q_rad[:, 3:])
+    assert gap.min() >= P.clearance_m
+
+
+def test_a_trajectory_that_brings_the_arms_together_is_reported():
+    p = np.array([0.27, -0.22, 0.0])              # in reach of both hands
+    qr, ql = bk.ik(p, arm='right').q, bk.ik(p, arm='left').q
+    home = np.concatenate([M.arm_pose('home', 'right'), M.arm_pose('home', 'left')])
+    t = np.array([0.0, 1.0, 2.0, 3.0])
+    q = np.stack([home, np.concatenate([qr, home[3:]]), np.concatenate([qr, ql]), home])
+    note = dp.Note(1.0, 'snare', 0.8, 'snare', 'g.txt:2')
+    strikes = (pl.Strike(0, note, 'right', 'snare', 1.0, p, 0.3),
+               pl.Strike(1, note, 'left', 'snare', 2.9, p, 0.3))
+    clash = pl._arm_clashes(M, P, t, q, strikes)
+    assert [c.reason for c in clash] == ['arms_collide'] * len(clash) and clash
+    assert {c.index for c in clash} <= {0, 1}
+    assert 'would come within' in str(clash[0]) and 'g.txt:2' in str(clash[0])
+    # apart: no report
+    q_apart = np.stack([home, np.concatenate([qr, home[3:]]), home, home])
+    assert pl._arm_clashes(M, P, t, q_apart, strikes) == ()

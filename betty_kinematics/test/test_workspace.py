@@ -67,3 +67,34 @@ def test_area_corners_match_the_model_mapping():
     expected = M.drawing_area_corners_m()
     got = {tuple(np.round(c, 12)) for c in corners.reshape(-1, 3)}
     assert got == {tuple(np.round(c, 12)) for c in expected}
+
+
+def test_arms_gap_is_the_distance_between_the_arms_capsules():
+    home = np.array([M.arm_pose('home', 'right'), M.arm_pose('home', 'left')])
+    gap = workspace.arms_gap(home[0], home[1])
+    # at home both arms hang beside the torso, forearms forward: the arms are parallel,
+    # 2 * t1 apart, the upper arms the thickest links
+    expected = 2 * M.t1_m - 2 * M.body['upper_arm_radius_m']
+    assert gap == pytest.approx(expected, abs=1e-9)
+    # both hands on one point in front of the chest: the left forearm's rounded end touches
+    # the point, which lies on the right pen's axis, so they overlap by at least the pen's
+    # radius
+    p = np.array([0.27, -0.22, 0.0])
+    qr, ql = bk.ik(p, arm='right').q, bk.ik(p, arm='left').q
+    assert workspace.arms_gap(qr, ql) <= -M.body['pen_radius_m'] + 1e-9
+    # vectorised over configurations
+    both = workspace.arms_gap(np.stack([home[0], qr]), np.stack([home[1], ql]))
+    assert both.shape == (2,) and both[0] == pytest.approx(expected, abs=1e-9)
+
+
+def test_segment_distance_matches_dense_sampling():
+    rng = np.random.default_rng(3)
+    a0, a1, b0, b1 = rng.uniform(-1, 1, (4, 100, 3))
+    b1[:20] = b0[:20] + (a1[:20] - a0[:20])          # parallel pairs
+    got = workspace._segment_distance(a0, a1, b0, b1)
+    t = np.linspace(0, 1, 401)
+    pa = a0[:, None, :] + (a1 - a0)[:, None, :] * t[:, None]
+    pb = b0[:, None, :] + (b1 - b0)[:, None, :] * t[:, None]
+    brute = np.linalg.norm(pa[:, :, None] - pb[:, None, :], axis=-1).min(axis=(1, 2))
+    assert np.all(got <= brute + 1e-12)
+    np.testing.assert_allclose(got, brute, atol=1e-2)

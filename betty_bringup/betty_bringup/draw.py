@@ -19,6 +19,8 @@ import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.qos import ReliabilityPolicy
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
 from sensor_msgs.msg import JointState
@@ -31,6 +33,8 @@ from betty_bringup import report as rep
 from betty_bringup.job import StageFailed
 
 STAGES = ('start', 'face', 'plan', 'ik', 'execute', 'save')
+IK_WAIT_S = 10.0       # ik_node answers a path in well under a second
+IK_ASKS = 6
 
 
 @dataclasses.dataclass
@@ -66,6 +70,10 @@ class DrawWatcher(Node):
         self.create_subscription(Image, '/betty/face_edges', self._on_edges,
                                  qos_profile_sensor_data)
         self.create_subscription(Path, '/betty/drawing_path', self._on_path, 10)
+        # to ask ik_node again for a path it did not answer (its copy is ignored by stamp)
+        self.path_pub = self.create_publisher(
+            Path, '/betty/drawing_path',
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self.create_subscription(JointTrajectory, '/betty/joint_trajectory',
                                  self._on_trajectory, 10)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
@@ -203,9 +211,12 @@ def _draw(args, w, procs, photo, out, report, timings, progress, t0):
     from betty_vision import image_msg
     seen = w.seen
     progress.show('start', 0.0)
-    if not job.spin_until(w, lambda: not w.endpoints_missing(), args.start_timeout_s, procs):
+    # the photo goes out once, best effort: face_edge_node must have matched this publisher
+    if not job.spin_until(w, lambda: not w.endpoints_missing()
+                          and w.face_pub.get_subscription_count() > 0,
+                          args.start_timeout_s, procs):
         raise StageFailed(rep.EXIT_FAILED, f'nodes not up after {args.start_timeout_s} s: '
-                          f'waiting for {w.endpoints_missing()}')
+                          f'waiting for {w.endpoints_missing() or ["/betty/face_image match"]}')
     # Discovery is pairwise: this process seeing every endpoint does not mean the nodes
     # have matched each other yet, and a reliable volatile message sent before that is lost.
     settle_until = time.monotonic() + args.discovery_settle_s
@@ -237,8 +248,19 @@ def _draw(args, w, procs, photo, out, report, timings, progress, t0):
 
     # -- ik -------------------------------------------------------------------------------
     progress.show('ik', 0.0)
-    if not job.spin_until(w, lambda: seen.trajectory is not None or seen.rejected, 60.0, procs):
-        raise StageFailed(rep.EXIT_FAILED, 'ik_node sent no trajectory within 60 s')
+    # Discovery is pairwise: under load ik_node may not have matched the planner yet when the
+    # path goes out (the path then reaches this node only). Unanswered, the path is sent
+    # again; ik_node ignores a copy of a path it has planned.
+    answered = False
+    for _ in range(IK_ASKS):
+        answered = job.spin_until(w, lambda: seen.trajectory is not None or seen.rejected,
+                                  IK_WAIT_S, procs)
+        if answered:
+            break
+        w.path_pub.publish(seen.path)
+    if not answered:
+        raise StageFailed(rep.EXIT_FAILED, f'ik_node sent no trajectory within '
+                          f'{IK_ASKS * IK_WAIT_S:.0f} s')
     if seen.rejected:
         raise StageFailed(rep.EXIT_FAILED, f'ik_node rejected the plan: {seen.rejected}')
     timings['ik'] = seen.trajectory_t - seen.path_t

@@ -14,9 +14,11 @@ writes to the output folder:
   tom, hi-hat), 44.1 kHz 16-bit mono, written with the stdlib `wave` module.
 
 A pattern with notes too close together is reported (every such note, the time it needs and
-the time it has) and nothing is played: exit code 3. On the robot (--robot) there is no hit
-sensing: hits.json lists the planned notes only, and no wav or plot of actual hits is made.
-Exit codes: EXIT_REASONS below.
+the time it has) and nothing is played: exit code 3. On the robot (--robot) no pad reports
+to Betty (the paper's Wii kit spoke to Hydrogen), so the hits are found in the servos' own
+Present Position reports (/joint_states, FK, betty_kinematics.drum_sensing): a hit is the
+hand's striking point crossing a pad's surface going down, timed from the trajectory's
+arrival. Exit codes: EXIT_REASONS below.
 """
 from __future__ import annotations
 
@@ -35,7 +37,9 @@ import rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
+from sensor_msgs.msg import JointState
 from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
 
 from betty_bringup import graph
 from betty_bringup import job
@@ -106,6 +110,23 @@ def score(plan: dict, hits: list, window_s: float = MATCH_WINDOW_S) -> dict:
                         'mean_speed_m_s': round(float(np.mean(
                             [r['actual']['speed_m_s'] for r in rows if r['actual']])), 4)})
     return {'notes': rows, 'extra': extra, 'summary': summary}
+
+
+def robot_hits(seen) -> list:
+    """Hits in the robot's /joint_states (Seen.joint_samples), on the trajectory's clock:
+    the records score() takes."""
+    from betty_kinematics import drum_sensing
+    if seen.trajectory_t_s is None or len(seen.joint_samples) < 2:
+        return []
+    samples = sorted(seen.joint_samples)
+    t = np.array([s for s, _ in samples])
+    keep = np.concatenate([[True], np.diff(t) > 0])
+    t = t[keep]
+    q = np.array([p for _, p in samples], float)[keep]
+    hits = drum_sensing.hits_from_positions(t, q, seen.joint_names)
+    t0 = seen.trajectory_t_s
+    return [dict(h, t_s=round(h['t_s'] - t0, 6), trajectory_t_s=round(h['t_s'] - t0, 6))
+            for h in hits]
 
 
 def _voice(pad: str, rate: int, rng) -> np.ndarray:
@@ -227,6 +248,9 @@ class Seen:
     progress_t: float | None = None
     link: dict = dataclasses.field(default_factory=dict)
     collisions: dict = dataclasses.field(default_factory=dict)
+    trajectory_t_s: float | None = None     # robot: ROS time the trajectory arrived [s]
+    joint_names: list = dataclasses.field(default_factory=list)
+    joint_samples: list = dataclasses.field(default_factory=list)   # (stamp [s], positions)
 
 
 class DrumWatcher(Node):
@@ -241,6 +265,26 @@ class DrumWatcher(Node):
         self.create_subscription(String, '/betty/drum_plan', self._on_plan, reliable)
         self.create_subscription(String, '/betty/drum_hits', self._on_hit, 100)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
+        if hardware == 'bridge':
+            self.create_subscription(JointTrajectory, '/betty/joint_trajectory',
+                                     self._on_trajectory, reliable)
+            self.create_subscription(JointState, '/joint_states', self._on_joint_states, 200)
+
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_trajectory(self, msg):
+        # drum_node stamps 0: bridge_node starts it on arrival, as this node sees it
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.seen.trajectory_t_s = stamp if stamp > 0 else self._now_s()
+
+    def _on_joint_states(self, msg):
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        if not self.seen.joint_names:
+            self.seen.joint_names = list(msg.name)
+        if list(msg.name) == self.seen.joint_names and len(msg.position) == len(msg.name):
+            self.seen.joint_samples.append((stamp if stamp > 0 else self._now_s(),
+                                            list(msg.position)))
 
     def _on_plan(self, msg):
         self.seen.plan, self.seen.plan_t = json.loads(msg.data), time.monotonic()
@@ -270,6 +314,8 @@ class DrumWatcher(Node):
                   ('/betty/joint_trajectory', 'sub', hw)]
         if self.hardware == 'sim':
             wanted.append(('/betty/drum_hits', 'pub', hw))
+        else:
+            wanted.append(('/joint_states', 'pub', hw))
         return job.endpoints_missing(self, wanted)
 
 
@@ -378,29 +424,33 @@ def _play(args, w, procs, pattern_path, out, result, progress):
     progress.show('play', 1.0, 0.0)
 
     progress.show('save', 0.0)
-    hits = [h for h in seen.hits if h.get('trajectories', 1) >= 1]
+    if w.hardware == 'bridge':
+        hits = robot_hits(seen)
+        result['hit_source'] = ('servo Present Position reports (FK of /joint_states, '
+                                f'{len(seen.joint_samples)} samples)')
+    else:
+        hits = [h for h in seen.hits if h.get('trajectories', 1) >= 1]
+        result['hit_source'] = 'twin pad contacts (/betty/drum_hits)'
     scored = score(plan, hits)
     result.update(scored)
     result['hits_received'] = len(hits)
     if seen.collisions:
         result['collisions'] = {'count': seen.collisions.get('count'),
                                 'events': seen.collisions.get('events', '')}
-    if w.hardware == 'sim':
-        from betty_description import default
-        used = {n['pad'] for n in plan['notes']} | {h['pad'] for h in hits}
-        order = default().drum_kit().pad_names
-        pads = [p for p in order if p in used] + sorted(used - set(order))
-        plot_timing(out / 'timing.png', scored, pads,
-                    f'{pattern_path.name}: {result["bpm"]:g} bpm, on the twin')
-        speed = float(plan['notes'][0]['speed_m_s']) if plan['notes'] else 1.0
-        events = [(h['trajectory_t_s'] - plan['offset_s'], h['pad'],
-                   float(np.clip(h['speed_m_s'] / max(speed, 1e-6), 0.1, 1.0)))
-                  for h in hits]
-        result['wav_s'] = render_wav(out / 'hits.wav', events)
+    from betty_description import default
+    used = {n['pad'] for n in plan['notes']} | {h['pad'] for h in hits}
+    order = default().drum_kit().pad_names
+    pads = [p for p in order if p in used] + sorted(used - set(order))
+    where = 'on the twin' if w.hardware == 'sim' else 'on the robot (from position reports)'
+    plot_timing(out / 'timing.png', scored, pads,
+                f'{pattern_path.name}: {result["bpm"]:g} bpm, {where}')
+    speed = float(plan['notes'][0]['speed_m_s']) if plan['notes'] else 1.0
+    events = [(h['trajectory_t_s'] - plan['offset_s'], h['pad'],
+               float(np.clip(h['speed_m_s'] / max(speed, 1e-6), 0.1, 1.0)))
+              for h in hits]
+    result['wav_s'] = render_wav(out / 'hits.wav', events)
     progress.show('save', 1.0)
     s = scored['summary']
-    if w.hardware == 'bridge':
-        return EXIT_PLAYED, f'{s["planned"]} notes sent to the robot (no hit sensing)'
     return EXIT_PLAYED, (f'{s["hit"]}/{s["planned"]} notes hit, {s["missed"]} missed, '
                          f'{s["extra"]} extra, median timing error '
                          f'{s.get("median_error_ms", math.nan)} ms')

@@ -36,6 +36,7 @@ import math
 import numpy as np
 
 from betty_description import default as _default_model
+from betty_kinematics import drum_sensing
 from betty_kinematics import workspace
 from betty_kinematics.kinematics import elbow_position
 from betty_kinematics.kinematics import ik
@@ -189,11 +190,7 @@ class _Kit:
         self.names = {arm: model.arm_joint_names(arm) for arm in ARMS}
         self.vmax = {arm: params.speed_fraction * model.max_speeds_rad_s(self.names[arm])
                      for arm in ARMS}
-        twin = model.raw.get('twin') or {}
-        # radius of the hand's contact geometry at the DH end point (betty_description/mjcf):
-        # the pen's nib sphere on the right arm, the forearm capsule's rounded end on the left
-        self.hand_radius_m = {'right': float(twin.get('pen_tip_radius_m', 0.0)),
-                              'left': float(model.body['forearm_radius_m'])}
+        self.hand_radius_m = {arm: drum_sensing.hand_radius_m(model, arm) for arm in ARMS}
         self.home = {arm: model.arm_pose('home', arm) for arm in ARMS}
 
     def move_s(self, arm, q0, q1) -> float:
@@ -263,7 +260,14 @@ def strike_geometry(kit: _Kit, arm: str, pad) -> StrikeGeometry | None:
     score = np.where(ok, SIDE[arm] * xz[:, 1] + 1e-5 * dec, -np.inf)
     best = int(np.argmax(score))
     point = surface[best]
+    # refine the first guess: the declination at the raised tip sets the offset
     tip_offset = float(offset[best])
+    for _ in range(4):
+        sol = ik(point + [0.0, tip_offset, 0.0], arm=arm, model=m)
+        if not sol.ok:
+            break
+        low = drum_sensing.lowest_point_m(sol.q, arm, m)
+        tip_offset += float(point[1] - low[1])
     # sample the strike in time: down from the raise height, press, rebound
     v = p.strike_speed_m_s
     t_down = np.arange(-p.down_s, 0.0, p.sample_dt_s)

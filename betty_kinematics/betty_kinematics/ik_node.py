@@ -5,7 +5,8 @@ Subscribes /betty/drawing_path (nav_msgs/Path, frame torso, reliable) and /joint
 reliable: the right-arm joints of betty.yaml, positions and velocities, header stamp 0 =
 start on receipt) and /diagnostics. A path with any pose that cannot be drawn is rejected
 whole: an error log line and an ERROR DiagnosticStatus naming the first bad pose (index,
-coordinates, reason); nothing is published for it.
+coordinates, reason); nothing is published for it. A path with the same (non-zero) header
+stamp, frame and length as the one before is a copy of it and is ignored.
 Thin ROS adapter: the maths is betty_kinematics.trajectory.
 """
 import dataclasses
@@ -79,6 +80,7 @@ class IkNode(Node):
         self.model = default()
         self.joint_names = self.model.arm_joint_names(ARM)
         self._q_now = None
+        self._last_path_key = None
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.traj_pub = self.create_publisher(JointTrajectory, '/betty/joint_trajectory',
                                               reliable)
@@ -101,6 +103,15 @@ class IkNode(Node):
             self._q_now = q
 
     def _on_path(self, msg: Path):
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        key = (stamp, msg.header.frame_id, len(msg.poses))
+        if stamp != (0, 0) and key == self._last_path_key:
+            # a copy of the path just planned (a sender that asks again when it saw no
+            # trajectory): planning it twice would draw it twice
+            self.get_logger().info('path with the stamp of the last one: already planned, '
+                                   'ignored')
+            return
+        self._last_path_key = key
         if msg.header.frame_id not in ('', 'torso'):
             self._reject(-1, (math.nan,) * 3, 'WRONG_FRAME',
                          f"path frame {msg.header.frame_id!r}, expected 'torso'")

@@ -129,6 +129,23 @@ def test_path_becomes_a_timed_trajectory_of_the_right_arm(rig):
     assert rig.statuses()[-1].level == DiagnosticStatus.OK
 
 
+def test_a_copy_of_the_last_path_is_ignored_a_new_one_is_not(rig):
+    msg = path_msg(square_stroke())
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 100, 5
+    rig.path_pub.publish(msg)
+    assert rig.spin_until(lambda: len(rig.trajs) == 1)
+    rig.path_pub.publish(msg)                        # the same path, asked again
+    rig.spin_for(0.5)
+    assert len(rig.trajs) == 1
+    msg.header.stamp.nanosec = 6                     # a new path, same poses
+    rig.path_pub.publish(msg)
+    assert rig.spin_until(lambda: len(rig.trajs) == 2)
+    unstamped = path_msg(square_stroke())            # stamp 0: never taken for a copy
+    rig.path_pub.publish(unstamped)
+    rig.path_pub.publish(unstamped)
+    assert rig.spin_until(lambda: len(rig.trajs) == 4)
+
+
 @pytest.mark.parametrize('bad, reason', [((0.6, -0.2, 0.2), 'TOO_FAR'),
                                           ((np.nan, -0.29, 0.2), 'NOT_FINITE'),
                                           ((0.12, -0.35, 0.22), 'BELOW_SHEET')])

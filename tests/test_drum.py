@@ -50,6 +50,10 @@ def test_four_bars_at_100_bpm_every_note_hit_on_its_pad_in_time(rock):
     # the pattern's own rhythm: hi-hat every 0.3 s, kick and snare alternating every 0.6 s
     hihat = sorted(r['planned']['pattern_t_s'] for r in notes if r['planned']['pad'] == 'hihat')
     assert np.allclose(np.diff(hihat), 0.3)
+    # the accented snare (X, planned 25 % faster) comes down harder than the hi-hat (x)
+    speed = {pad: np.mean([r['actual']['speed_m_s'] for r in notes
+                           if r['planned']['pad'] == pad]) for pad in ('snare', 'hihat')}
+    assert speed['snare'] > speed['hihat'] + 0.01, speed
 
 
 def test_the_snare_is_played_by_both_hands(tmp_path):

@@ -444,7 +444,8 @@ def _play(args, w, procs, pattern_path, out, result, progress):
     where = 'on the twin' if w.hardware == 'sim' else 'on the robot (from position reports)'
     plot_timing(out / 'timing.png', scored, pads,
                 f'{pattern_path.name}: {result["bpm"]:g} bpm, {where}')
-    speed = float(plan['notes'][0]['speed_m_s']) if plan['notes'] else 1.0
+    # loudness: impact speed against the hardest planned strike
+    speed = max([float(n['speed_m_s']) for n in plan['notes']] + [1e-6])
     events = [(h['trajectory_t_s'] - plan['offset_s'], h['pad'],
                float(np.clip(h['speed_m_s'] / max(speed, 1e-6), 0.1, 1.0)))
               for h in hits]

@@ -56,6 +56,9 @@ PARAMETERS = {
     'sample_dt_s': ('IK sample spacing along a strike [s]', 0.0, 0.05),
     'lead_in_s': ('extra time before the first note [s]', None, 10.0),
     'clearance_m': ('arm links from torso, board and other pads [m]', None, 0.05),
+    'velocity_ref': ('note velocity struck at strike_speed_m_s', 0.0, 1.0),
+    'min_speed_fraction': ('softest strike, fraction of strike_speed_m_s', 0.0, 1.0),
+    'max_speed_fraction': ('hardest strike, fraction of strike_speed_m_s', 0.0, 3.0),
 }
 
 

@@ -11,11 +11,13 @@ How (details in betty_kinematics/patterns/README.md):
    point used is the one furthest to the arm's own side where the IK solves the whole
    vertical strike line (raise height down to `press_m` below the surface) and the forearm
    comes down at >= `min_declination_deg`; none = the arm cannot reach that pad.
-2. A strike: the hand waits `raise_m` above the pad, comes straight down at
-   `strike_speed_m_s`, crosses the pad surface at the beat time minus `lead_s` (the servo
-   chain's lag; the hand meets the pad at the beat), goes on to `press_m` below the surface
-   (the pad stops it), stays there `dwell_s` and rebounds to the raise height at the same
-   speed (the servos lag the goal by tens of ms: a shorter press would not reach the pad).
+2. A strike: the hand waits `raise_m` above the pad, comes straight down at the note's
+   speed (`strike_speed_m_s` x velocity / `velocity_ref`, within the dynamics range and
+   the line's own limit: `strike_for`), crosses the pad surface at the beat time minus
+   `lead_s` (the servo chain's lag; the hand meets the pad at the beat), goes on to
+   `press_m` below the surface (the pad stops it), stays there `dwell_s` and rebounds to
+   the raise height at the same speed (the servos lag the goal by tens of ms: a shorter
+   press would not reach the pad).
    Between strikes an arm travels joint-linear over a via point `travel_lift_m` above both
    raise points.
    Every segment runs each joint at no more than `speed_fraction` x its servo's no-load speed
@@ -68,10 +70,17 @@ class StrikeParams:
     sample_dt_s: float = 0.005         # spacing of the IK samples along a strike
     lead_in_s: float = 0.5             # extra time before the first note
     clearance_m: float = 0.005         # arm links from the torso and the board
+    # dynamics: a note's velocity sets its impact speed, strike_speed_m_s x velocity /
+    # velocity_ref, kept within these fractions of strike_speed_m_s and within what each
+    # strike line's joints allow (an accent on a stretched arm is only a little harder)
+    velocity_ref: float = 0.8          # Hydrogen's default velocity, the text grid's `x`
+    min_speed_fraction: float = 0.5
+    max_speed_fraction: float = 1.25
 
     def validate(self):
         for name in ('raise_m', 'strike_speed_m_s', 'press_m', 'speed_fraction',
-                     'sample_dt_s', 'pad_margin'):
+                     'sample_dt_s', 'pad_margin', 'velocity_ref', 'min_speed_fraction',
+                     'max_speed_fraction'):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f'{name} must be a finite number > 0, got {v!r}')
@@ -84,6 +93,9 @@ class StrikeParams:
             raise ValueError(f'speed_fraction must be in (0, 1], got {self.speed_fraction}')
         if self.pad_margin > 1.0:
             raise ValueError(f'pad_margin must be in (0, 1], got {self.pad_margin}')
+        if self.min_speed_fraction > self.max_speed_fraction:
+            raise ValueError(f'min_speed_fraction {self.min_speed_fraction} > '
+                             f'max_speed_fraction {self.max_speed_fraction}')
         return self
 
     @property
@@ -112,10 +124,17 @@ class StrikeGeometry:
     tip_offset_m: float
     rel_t_s: np.ndarray
     q_rad: np.ndarray
+    speed_m_s: float = 0.0          # downward speed through the pad surface
+    max_speed_m_s: float = 0.0      # the fastest this line allows (SPEED_SAFETY x limits)
 
     @property
     def q_raise(self) -> np.ndarray:
         return self.q_rad[0]
+
+    @property
+    def down_s(self) -> float:
+        """Down stroke: raise height to the surface."""
+        return float(-self.rel_t_s[0])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -191,6 +210,7 @@ class _Kit:
         self.vmax = {arm: params.speed_fraction * model.max_speeds_rad_s(self.names[arm])
                      for arm in ARMS}
         self.hand_radius_m = {arm: drum_sensing.hand_radius_m(model, arm) for arm in ARMS}
+        self.variants = {}      # (arm, pad, speed) -> StrikeGeometry at that speed
         self.home = {arm: model.arm_pose('home', arm) for arm in ARMS}
 
     def move_s(self, arm, q0, q1) -> float:
@@ -268,12 +288,38 @@ def strike_geometry(kit: _Kit, arm: str, pad) -> StrikeGeometry | None:
             break
         low = drum_sensing.lowest_point_m(sol.q, arm, m)
         tip_offset += float(point[1] - low[1])
-    # sample the strike in time: down from the raise height, press, rebound
-    v = p.strike_speed_m_s
-    t_down = np.arange(-p.down_s, 0.0, p.sample_dt_s)
+    max_speed = _line_max_speed(kit, arm, point, tip_offset)
+    return _sample_strike(kit, arm, pad.name, point, float(dec[best]), tip_offset,
+                          p.strike_speed_m_s, max_speed)
+
+
+def _line_max_speed(kit, arm, point, tip_offset) -> float:
+    """Fastest straight-down hand speed [m/s] the joints allow (SPEED_SAFETY x the limits)
+    anywhere on the strike line above `point`."""
+    p = kit.params
+    heights = np.linspace(p.raise_m, -p.press_m, 7)
+    pts = point + np.stack([np.zeros(7), tip_offset + heights, np.zeros(7)], -1)
+    sol = ik(pts, arm=arm, model=kit.model)
+    jac = jacobian(sol.q, arm=arm, model=kit.model)
+    if not sol.ok.all() or np.any(np.abs(np.linalg.det(jac)) <= 1e-9):
+        return 0.0
+    per_m_s = np.abs(np.linalg.solve(jac, np.broadcast_to([0.0, -1.0, 0.0], (7, 3))[..., None])
+                     [..., 0])
+    return float(np.min(SPEED_SAFETY * kit.vmax[arm] / np.maximum(per_m_s, 1e-12)))
+
+
+def _sample_strike(kit, arm, pad_name, point, dec_deg, tip_offset, speed_m_s,
+                   max_speed_m_s) -> StrikeGeometry | None:
+    """The strike on the line above `point` at `speed_m_s`, sampled in time: down from the
+    raise height, press, dwell, rebound; None if a sample leaves the IK or the speed limits."""
+    p = kit.params
+    m = kit.model
+    v = speed_m_s
+    down_s = p.raise_m / v
+    t_down = np.arange(-down_s, 0.0, p.sample_dt_s)
     t_press = p.press_m / v
     t_lift = t_press + p.dwell_s
-    t_up_end = p.after_s
+    t_up_end = (2.0 * p.press_m + p.raise_m) / v + p.dwell_s
     rel = np.unique(np.concatenate([t_down, [0.0, t_press, t_lift],
                                     np.arange(t_lift, t_up_end, p.sample_dt_s),
                                     [t_up_end]]))
@@ -291,7 +337,34 @@ def strike_geometry(kit: _Kit, arm: str, pad) -> StrikeGeometry | None:
     speeds = np.abs(np.diff(q, axis=0)) / np.diff(rel)[:, None]
     if np.any(speeds > kit.vmax[arm] * (1 + 1e-9)):
         return None
-    return StrikeGeometry(arm, pad.name, point, float(dec[best]), tip_offset, rel, q)
+    return StrikeGeometry(arm, pad_name, point, dec_deg, tip_offset, rel, q, float(v),
+                          max_speed_m_s)
+
+
+def note_speed_m_s(params: StrikeParams, velocity: float) -> float:
+    """Planned impact speed of a note of `velocity` (0..1) [m/s], before each strike line's
+    own limit: strike_speed_m_s at velocity_ref, in proportion, within the dynamics range."""
+    f = float(np.clip(velocity / params.velocity_ref, params.min_speed_fraction,
+                      params.max_speed_fraction))
+    return params.strike_speed_m_s * f
+
+
+def strike_for(kit: _Kit, geo: StrikeGeometry, velocity: float) -> StrikeGeometry:
+    """geo (sampled at strike_speed_m_s) at the speed a note of `velocity` asks for, capped
+    at the line's own limit; speeds are rounded to 5 mm/s (one sampled strike each)."""
+    want = note_speed_m_s(kit.params, velocity)
+    speed = round(want / 0.005) * 0.005
+    if speed > geo.max_speed_m_s:
+        speed = math.floor(geo.max_speed_m_s / 0.005) * 0.005
+    speed = max(speed, 0.005)
+    if abs(speed - geo.speed_m_s) < 1e-9:
+        return geo
+    key = (geo.arm, geo.pad, speed)
+    if key not in kit.variants:
+        kit.variants[key] = _sample_strike(kit, geo.arm, geo.pad, geo.point_m,
+                                           geo.declination_deg, geo.tip_offset_m, speed,
+                                           geo.max_speed_m_s) or geo
+    return kit.variants[key]
 
 
 _CACHE: dict = {}
@@ -336,7 +409,7 @@ class _ArmTimeline:
     def travel(self, geo):
         """[(q, duration)] legs from where the arm is to geo's raise pose."""
         kit, p = self.kit, self.kit.params
-        if self.last_geo is geo:
+        if self.last_geo is not None and self.last_geo.pad == geo.pad:
             return []
         if self.last_geo is None:        # from the start pose: come down from high above
             high = self._above(geo, self.q_now)
@@ -369,11 +442,11 @@ class _ArmTimeline:
         p = self.kit.params
         legs = self.travel(geo)
         move = sum(d for _, d in legs) + p.rest_s * len(legs)
-        return move + p.down_s + p.rest_s
+        return move + geo.down_s + p.rest_s
 
     def add_strike(self, geo, t_cross):
         p = self.kit.params
-        start = t_cross - p.down_s
+        start = t_cross - geo.down_s
         legs = self.travel(geo)
         t = self.free_s + p.rest_s
         for q, d in legs:
@@ -448,6 +521,9 @@ def plan(pattern, model=None, params=None, start_q=None) -> DrumPlan:
     lead = max([lines[a].needed_s(g) for a, g in first.items()] + [0.0])
     offset = math.ceil((lead + params.lead_in_s + params.lead_s) * 10.0) / 10.0
 
+    def strike_of(arm, k):
+        return strike_for(kit, geo[(arm, notes[k].pad)], notes[k].velocity)
+
     strikes = []
     i = 0
     while i < len(notes):
@@ -481,14 +557,14 @@ def plan(pattern, model=None, params=None, start_q=None) -> DrumPlan:
                         continue
                     cost, fits = 0.0, True
                     for (k, _), arm in zip(chosen, arms):
-                        g = geo[(arm, notes[k].pad)]
+                        g = strike_of(arm, k)
                         beat = offset + notes[k].t_s - params.lead_s
                         need = lines[arm].needed_s(g)
                         if beat - lines[arm].free_s < need - 1e-9:
                             fits = False
                             break
                         cost += sum(d for _, d in lines[arm].travel(g))
-                    if fits and not _arms_apart(kit, chosen, arms, notes, geo, lines):
+                    if fits and not _arms_apart(kit, chosen, arms, strike_of, lines):
                         fits = False
                     if fits and (best is None or cost < best[0]):
                         best = (cost, chosen, arms)
@@ -499,11 +575,11 @@ def plan(pattern, model=None, params=None, start_q=None) -> DrumPlan:
             _, chosen, arms = best
             for (k, _), arm in zip(chosen, arms):
                 n = notes[k]
-                g = geo[(arm, n.pad)]
+                g = strike_of(arm, k)
                 t_beat = offset + n.t_s
                 lines[arm].add_strike(g, t_beat - params.lead_s)
                 strikes.append(Strike(k, n, arm, n.pad, t_beat, g.point_m.copy(),
-                                      params.strike_speed_m_s))
+                                      g.speed_m_s))
                 played.add(k)
         for k, arms in playable:
             if k in played:
@@ -518,7 +594,7 @@ def plan(pattern, model=None, params=None, start_q=None) -> DrumPlan:
             # the arm closest to being free explains the conflict: the time it needs from
             # its previous note to this one, and the time the pattern gives it
             options = [(lines[a].free_s - lines[a].last_cross_s
-                        + lines[a].needed_s(geo[(a, n.pad)]), beat - lines[a].last_cross_s, a)
+                        + lines[a].needed_s(strike_of(a, k)), beat - lines[a].last_cross_s, a)
                        for a in arms]
             need, have, arm = min(options, key=lambda o: o[0] - o[1])
             prev = [s for s in strikes if s.arm == arm]
@@ -545,10 +621,10 @@ def plan(pattern, model=None, params=None, start_q=None) -> DrumPlan:
     return DrumPlan(names, t, q, tuple(strikes), (), offset, params)
 
 
-def _arms_apart(kit, chosen, arms, notes, geo, lines) -> bool:
+def _arms_apart(kit, chosen, arms, strike_of, lines) -> bool:
     """Each chosen strike keeps `clearance_m` from the other arm: from its strike in the
     same group, or else from where the other arm stands now."""
-    strike_q = {arm: geo[(arm, notes[k].pad)].q_rad for (k, _), arm in zip(chosen, arms)}
+    strike_q = {arm: strike_of(arm, k).q_rad for (k, _), arm in zip(chosen, arms)}
     for arm, q in strike_q.items():
         other = 'left' if arm == 'right' else 'right'
         if other in strike_q:

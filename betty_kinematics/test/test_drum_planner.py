@@ -75,8 +75,34 @@ def test_rock_beat_hand_crosses_the_pad_at_the_beat_minus_lead_going_down(rock):
                       for j in range(cols.start, cols.stop)], -1)
         y = bk.fk(q, s.arm)[:, 1] - g.tip_offset_m
         assert y[1] == pytest.approx(KIT.pad(s.pad).top_y_m, abs=5e-4)
-        assert (y[0] - y[2]) / 2e-3 == pytest.approx(P.strike_speed_m_s, rel=0.05)
+        assert (y[0] - y[2]) / 2e-3 == pytest.approx(s.speed_m_s, rel=0.05)
         assert s.t_s == pytest.approx(rock.offset_s + s.note.t_s)
+
+
+def test_velocity_sets_the_impact_speed_within_each_lines_limit():
+    plan = pl.plan(grid('bpm 60\nsteps_per_beat 1\nhihat xX..\nkick X.x.\n'))
+    assert plan.ok, plan.report()
+    speed = {(s.pad, s.note.velocity): s.speed_m_s for s in plan.strikes}
+    assert speed[('hihat', 0.8)] == pytest.approx(P.strike_speed_m_s)
+    assert speed[('hihat', 1.0)] == pytest.approx(P.strike_speed_m_s * 1.25)
+    assert speed[('kick', 1.0)] == pytest.approx(P.strike_speed_m_s * 1.25)
+    assert pl.joint_speed_excess(plan) <= P.speed_fraction + 1e-9
+    # the stroke really goes at that speed through the pad surface
+    for s in plan.strikes:
+        g = pl.reach()[(s.arm, s.pad)]
+        cols = slice(0, 3) if s.arm == 'right' else slice(3, 6)
+        t = s.t_s - P.lead_s
+        q = np.stack([np.interp([t - 1e-3, t + 1e-3], plan.t_s, plan.q_rad[:, j])
+                      for j in range(cols.start, cols.stop)], -1)
+        y = bk.fk(q, s.arm)[:, 1] - g.tip_offset_m
+        assert (y[0] - y[1]) / 2e-3 == pytest.approx(s.speed_m_s, rel=0.05)
+    # soft notes: half speed at most; hard ones: no faster than the line allows
+    assert pl.note_speed_m_s(P, 0.1) == pytest.approx(0.5 * P.strike_speed_m_s)
+    kit = pl._Kit(M, P)
+    snare = pl.reach()[('right', 'snare')]
+    hard = pl.strike_for(kit, snare, 1.0)
+    assert hard.speed_m_s <= snare.max_speed_m_s + 1e-9
+    assert hard.speed_m_s < pl.note_speed_m_s(P, 1.0)        # the stretched arm caps it
 
 
 def test_simultaneous_notes_go_to_different_arms(rock):

@@ -35,6 +35,7 @@ from betty_bringup.job import StageFailed
 STAGES = ('start', 'face', 'plan', 'ik', 'execute', 'save')
 IK_WAIT_S = 10.0       # ik_node answers a path in well under a second
 IK_ASKS = 6
+START_WAIT_S = 8.0     # the hardware reports a trajectory it took within ~1 s
 
 
 @dataclasses.dataclass
@@ -70,10 +71,12 @@ class DrawWatcher(Node):
         self.create_subscription(Image, '/betty/face_edges', self._on_edges,
                                  qos_profile_sensor_data)
         self.create_subscription(Path, '/betty/drawing_path', self._on_path, 10)
-        # to ask ik_node again for a path it did not answer (its copy is ignored by stamp)
-        self.path_pub = self.create_publisher(
-            Path, '/betty/drawing_path',
-            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        # to send again what a node did not take (job.AskAgain): a path ik_node did not
+        # answer (it ignores a copy by stamp), a trajectory the hardware did not start
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.path_pub = self.create_publisher(Path, '/betty/drawing_path', reliable)
+        self.traj_pub = self.create_publisher(JointTrajectory, '/betty/joint_trajectory',
+                                              reliable)
         self.create_subscription(JointTrajectory, '/betty/joint_trajectory',
                                  self._on_trajectory, 10)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
@@ -248,19 +251,20 @@ def _draw(args, w, procs, photo, out, report, timings, progress, t0):
 
     # -- ik -------------------------------------------------------------------------------
     progress.show('ik', 0.0)
-    # Discovery is pairwise: under load ik_node may not have matched the planner yet when the
-    # path goes out (the path then reaches this node only). Unanswered, the path is sent
-    # again; ik_node ignores a copy of a path it has planned.
-    answered = False
-    for _ in range(IK_ASKS):
-        answered = job.spin_until(w, lambda: seen.trajectory is not None or seen.rejected,
-                                  IK_WAIT_S, procs)
-        if answered:
-            break
-        w.path_pub.publish(seen.path)
-    if not answered:
+    # under load ik_node may not have matched the planner yet when the path goes out (it
+    # then reaches this node only): unanswered, it is sent again
+    ask_ik = job.AskAgain(lambda: w.path_pub.publish(seen.path), IK_WAIT_S, IK_ASKS,
+                          what='a trajectory from ik_node for the path')
+    report['sent_again'] = {'path': 0, 'trajectory': 0}
+
+    def answered():
+        return seen.trajectory is not None or seen.rejected
+
+    if not job.spin_until(w, answered, IK_WAIT_S * IK_ASKS, procs,
+                          on_tick=lambda: ask_ik.tick(answered())):
         raise StageFailed(rep.EXIT_FAILED, f'ik_node sent no trajectory within '
                           f'{IK_ASKS * IK_WAIT_S:.0f} s')
+    report['sent_again']['path'] = ask_ik.sent - 1
     if seen.rejected:
         raise StageFailed(rep.EXIT_FAILED, f'ik_node rejected the plan: {seen.rejected}')
     timings['ik'] = seen.trajectory_t - seen.path_t
@@ -270,13 +274,21 @@ def _draw(args, w, procs, photo, out, report, timings, progress, t0):
     # -- execute --------------------------------------------------------------------------
     t_exec = time.monotonic()
     link_lost = {'since': None}
+    ask_hw = job.AskAgain(lambda: w.traj_pub.publish(seen.trajectory), START_WAIT_S,
+                          what=f'{w.hardware}_node taking the trajectory')
+
+    def taken():
+        # sim_node and bridge_node count the trajectories they have taken
+        return (float(seen.progress.get('trajectories', 0)) >= 1
+                and seen.progress_t is not None and seen.progress_t > seen.trajectory_t)
 
     def tick():
         p = seen.progress
         progress.show('execute', float(p.get('progress', 0.0)), p.get('eta_s'))
+        up = seen.link.get('connected', 1.0) not in (0.0, 'False', 'false')
+        ask_hw.tick(taken(), allowed=up)
         if w.hardware == 'bridge':
-            up = seen.link.get('connected', 1.0)
-            if up in (0.0, 'False', 'false'):
+            if not up:
                 link_lost['since'] = link_lost['since'] or time.monotonic()
                 if time.monotonic() - link_lost['since'] > args.link_timeout_s:
                     raise StageFailed(rep.EXIT_LINK_FAILURE,
@@ -298,6 +310,7 @@ def _draw(args, w, procs, photo, out, report, timings, progress, t0):
                           f'(progress {seen.progress.get("progress", 0.0)})')
     progress.show('execute', 1.0, 0.0)
     timings['execute'] = time.monotonic() - t_exec
+    report['sent_again']['trajectory'] = ask_hw.sent - 1
 
     # -- save -----------------------------------------------------------------------------
     t_save = time.monotonic()

@@ -58,6 +58,7 @@ EXIT_REASONS = {
     rep.EXIT_INTERRUPTED: 'interrupted (Ctrl-C): every node stopped',
 }
 MATCH_WINDOW_S = 0.15      # a hit this close to a planned note (same pad) can be its hit
+START_WAIT_S = 8.0         # the hardware reports a trajectory it took within ~1 s
 SAMPLE_RATE_HZ = 44100
 OUTPUTS = ('hits.json', 'timing.png', 'hits.wav')
 
@@ -248,6 +249,7 @@ class Seen:
     progress_t: float | None = None
     link: dict = dataclasses.field(default_factory=dict)
     collisions: dict = dataclasses.field(default_factory=dict)
+    trajectory: object = None               # drum_node's JointTrajectory
     trajectory_t_s: float | None = None     # robot: ROS time the trajectory arrived [s]
     joint_names: list = dataclasses.field(default_factory=list)
     joint_samples: list = dataclasses.field(default_factory=list)   # (stamp [s], positions)
@@ -265,18 +267,30 @@ class DrumWatcher(Node):
         self.create_subscription(String, '/betty/drum_plan', self._on_plan, reliable)
         self.create_subscription(String, '/betty/drum_hits', self._on_hit, 100)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
+        self.create_subscription(JointTrajectory, '/betty/joint_trajectory',
+                                 self._on_trajectory, reliable)
+        # to send the trajectory again if the hardware did not take it (job.AskAgain)
+        self.traj_pub = self.create_publisher(JointTrajectory, '/betty/joint_trajectory',
+                                              reliable)
         if hardware == 'bridge':
-            self.create_subscription(JointTrajectory, '/betty/joint_trajectory',
-                                     self._on_trajectory, reliable)
             self.create_subscription(JointState, '/joint_states', self._on_joint_states, 200)
 
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_trajectory(self, msg):
+        if self.seen.trajectory is not None:
+            return                          # this node's own copy (send_again)
+        self.seen.trajectory = msg
         # drum_node stamps 0: bridge_node starts it on arrival, as this node sees it
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         self.seen.trajectory_t_s = stamp if stamp > 0 else self._now_s()
+
+    def send_again(self):
+        """Publish the trajectory again; the robot's clock of it starts now."""
+        if self.seen.trajectory is not None:
+            self.traj_pub.publish(self.seen.trajectory)
+            self.seen.trajectory_t_s = self._now_s()
 
     def _on_joint_states(self, msg):
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
@@ -404,9 +418,19 @@ def _play(args, w, procs, pattern_path, out, result, progress):
     duration_s = float(plan['duration_s'])
     t_plan = seen.plan_t
 
+    ask = job.AskAgain(w.send_again, START_WAIT_S,
+                       what=f'{w.hardware}_node taking the trajectory')
+
+    def taken():
+        # sim_node and bridge_node count the trajectories they have taken
+        return (seen.progress_t is not None and seen.progress_t > t_plan
+                and float(seen.progress.get('trajectories', 0)) >= 1)
+
     def tick():
         p = seen.progress
         progress.show('play', float(p.get('progress', 0.0)), p.get('eta_s'))
+        up = seen.link.get('connected', 1.0) not in (0.0, 'False', 'false')
+        ask.tick(taken() or seen.trajectory is None, allowed=up)
 
     def finished():
         p = seen.progress
@@ -419,6 +443,7 @@ def _play(args, w, procs, pattern_path, out, result, progress):
         code = rep.EXIT_LINK_FAILURE if w.hardware == 'bridge' else rep.EXIT_FAILED
         raise StageFailed(code, f'the pattern did not finish within {budget_s:.0f} s '
                           f'(progress {seen.progress.get("progress", 0.0)})')
+    result['trajectory_sent_again'] = ask.sent - 1
     # the last hits may still be in flight
     job.spin_until(w, lambda: False, 0.3, procs)
     progress.show('play', 1.0, 0.0)

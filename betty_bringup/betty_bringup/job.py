@@ -1,7 +1,8 @@
 """What every `betty` job (draw, drum, track) does the same way while it follows the graph.
 
 Stage failures with an exit code, reading DiagnosticStatus values, spinning until a condition
-holds while watching the node processes, the discovery check, and the progress line.
+holds while watching the node processes, asking again for an unanswered message, the
+discovery check, and the progress line.
 """
 from __future__ import annotations
 
@@ -68,6 +69,40 @@ def call(node, client, request, procs, tries: int = 4, per_try_s: float = 15.0):
         if spin_until(node, future.done, per_try_s, procs):
             return future.result()
     return None
+
+
+class AskAgain:
+    """Sends a message again when the node that should take it gives no sign of it.
+
+    Discovery is pairwise: a reliable, volatile message published before its subscriber has
+    matched the publisher is lost, and this job's own view of the graph cannot tell. Call
+    tick(answered) while waiting: once `wait_s` passes after the last send without an
+    answer, `send` is called again (at most `tries` times in all; `allowed` False skips a
+    round, e.g. while the robot link is down). The receiver must treat a copy as harmless:
+    use it only where an unanswered message means it was not taken.
+    """
+
+    def __init__(self, send, wait_s: float = 5.0, tries: int = 4, clock=time.monotonic,
+                 what: str = ''):
+        self.send, self.wait_s, self.tries, self.clock = send, wait_s, tries, clock
+        self.what = what                    # named on stderr at each new send
+        self.sent = 1                       # the first send happened elsewhere
+        self.last_s = clock()
+
+    def tick(self, answered: bool, allowed: bool = True) -> bool:
+        """True if the message was sent again now."""
+        now = self.clock()
+        if answered or now - self.last_s < self.wait_s:
+            return False
+        self.last_s = now
+        if not allowed or self.sent >= self.tries:
+            return False
+        self.sent += 1
+        if self.what:
+            print(f'betty: no sign of {self.what} after {self.wait_s:g} s: sending it again',
+                  file=sys.stderr)
+        self.send()
+        return True
 
 
 def endpoints_missing(node, wanted) -> list:

@@ -95,3 +95,31 @@ def test_call_gives_none_when_nobody_answers(node):
     client = node.create_client(Trigger, '/job_probe_nobody')
     assert job.call(node, client, Trigger.Request(), [], tries=2, per_try_s=0.2) is None
     node.destroy_client(client)
+
+
+class ClockDouble:
+    """Test double of time.monotonic: time moves only when the test moves it."""
+
+    def __init__(self):
+        self.t = 100.0
+
+    def __call__(self):
+        return self.t
+
+
+def test_ask_again_resends_only_unanswered_and_at_most_tries_times():
+    clock, sends = ClockDouble(), []
+    ask = job.AskAgain(lambda: sends.append(clock.t), wait_s=5.0, tries=3, clock=clock)
+    clock.t += 4.9
+    assert not ask.tick(False) and sends == []          # not yet: the first may be in flight
+    clock.t += 0.2
+    assert ask.tick(False) and sends == [pytest.approx(105.1)]
+    clock.t += 5.0
+    assert not ask.tick(False, allowed=False)           # e.g. the link is down: skip a round
+    clock.t += 5.0
+    assert ask.tick(False) and len(sends) == 2          # 3 sends in all, counting the first
+    clock.t += 5.0
+    assert not ask.tick(False) and len(sends) == 2
+    answered = job.AskAgain(lambda: sends.append(0), wait_s=1.0, clock=clock)
+    clock.t += 10.0
+    assert not answered.tick(True) and len(sends) == 2

@@ -18,11 +18,8 @@ import json
 import math
 import pathlib
 
-from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
 from diagnostic_msgs.msg import DiagnosticStatus
-from diagnostic_msgs.msg import KeyValue
-import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
@@ -30,7 +27,6 @@ from rclpy.qos import ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
-from trajectory_msgs.msg import JointTrajectoryPoint
 
 from betty_description import default
 from betty_kinematics import drum_pattern
@@ -209,26 +205,11 @@ class DrumNode(Node):
         self._diagnose(DiagnosticStatus.ERROR, text, values)
 
     def _diagnose(self, level, message, values):
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [DiagnosticStatus(
-            level=level, name=STATUS_NAME, message=message, hardware_id=HARDWARE_ID,
-            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])]
-        self.diag_pub.publish(arr)
+        self.diag_pub.publish(spin.diagnostic_array(self, level, STATUS_NAME, HARDWARE_ID,
+                                                    message, values))
 
     def _to_msg(self, plan) -> JointTrajectory:
-        msg = JointTrajectory()
-        msg.header.frame_id = 'torso'
-        msg.joint_names = list(plan.joint_names)
-        ns = np.round(plan.t_s * 1e9).astype(np.int64)
-        positions = plan.q_rad.tolist()
-        points = []
-        for k in range(len(plan.t_s)):
-            sec, nanosec = divmod(int(ns[k]), 1_000_000_000)
-            points.append(JointTrajectoryPoint(
-                positions=positions[k], time_from_start=Duration(sec=sec, nanosec=nanosec)))
-        msg.points = points
-        return msg
+        return spin.trajectory_msg(plan.joint_names, plan.t_s, plan.q_rad)
 
 
 def main(args=None):

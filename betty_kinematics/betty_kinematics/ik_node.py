@@ -12,10 +12,8 @@ Thin ROS adapter: the maths is betty_kinematics.trajectory.
 import dataclasses
 import math
 
-from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
 from diagnostic_msgs.msg import DiagnosticStatus
-from diagnostic_msgs.msg import KeyValue
 from nav_msgs.msg import Path
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
@@ -24,7 +22,6 @@ from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
-from trajectory_msgs.msg import JointTrajectoryPoint
 
 from betty_description import default
 from betty_kinematics import spin
@@ -144,28 +141,11 @@ class IkNode(Node):
             'reason': reason})
 
     def _diagnose(self, level, message, values):
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [DiagnosticStatus(
-            level=level, name=STATUS_NAME, message=message, hardware_id=HARDWARE_ID,
-            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])]
-        self.diag_pub.publish(arr)
+        self.diag_pub.publish(spin.diagnostic_array(self, level, STATUS_NAME, HARDWARE_ID,
+                                                    message, values))
 
     def _to_msg(self, traj) -> JointTrajectory:
-        msg = JointTrajectory()
-        msg.header.frame_id = 'torso'
-        msg.joint_names = list(self.joint_names)
-        ns = np.round(traj.t_s * 1e9).astype(np.int64)
-        positions = traj.q_rad.tolist()
-        velocities = traj.qd_rad_s.tolist()
-        points = []
-        for k in range(len(traj)):
-            sec, nanosec = divmod(int(ns[k]), 1_000_000_000)
-            points.append(JointTrajectoryPoint(
-                positions=positions[k], velocities=velocities[k],
-                time_from_start=Duration(sec=sec, nanosec=nanosec)))
-        msg.points = points
-        return msg
+        return spin.trajectory_msg(self.joint_names, traj.t_s, traj.q_rad, traj.qd_rad_s)
 
 
 def main(args=None):

@@ -1,6 +1,8 @@
 """The node plumbing shared by ik_node and drum_node."""
 import math
 
+from diagnostic_msgs.msg import DiagnosticStatus
+import numpy as np
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
@@ -30,3 +32,39 @@ def test_parameter_guard_refuses_the_first_bad_value():
     assert guard([Parameter('a', value=1.0), Parameter('b', value=2.0)]).successful
     result = guard([Parameter('a', value=1.0), Parameter('b', value=-2.0)])
     assert not result.successful and result.reason == 'b must be > 0, got -2.0'
+
+
+def test_trajectory_msg_times_positions_and_optional_velocities():
+    t = np.array([0.0, 0.5, 1.25, 2.000000001])
+    q = np.arange(12, dtype=float).reshape(4, 3)
+    msg = spin.trajectory_msg(['a', 'b', 'c'], t, q, qd_rad_s=-q)
+    assert msg.header.frame_id == 'torso' and list(msg.joint_names) == ['a', 'b', 'c']
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (0, 0)
+    got = [p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points]
+    np.testing.assert_allclose(got, t, atol=1e-9)
+    assert msg.points[3].time_from_start.sec == 2 and msg.points[3].time_from_start.nanosec == 1
+    np.testing.assert_array_equal([p.positions for p in msg.points], q)
+    np.testing.assert_array_equal([p.velocities for p in msg.points], -q)
+    assert all(len(p.velocities) == 0 for p in spin.trajectory_msg('abc', t, q).points)
+
+
+class ClockNodeDouble:
+    """Test double of an rclpy Node: only the clock that stamps the message."""
+
+    class _Clock:
+        def now(self):
+            from rclpy.time import Time
+            return Time(seconds=12, nanoseconds=5)
+
+    def get_clock(self):
+        return self._Clock()
+
+
+def test_diagnostic_array_one_status_with_string_values():
+    arr = spin.diagnostic_array(ClockNodeDouble(), DiagnosticStatus.ERROR, 'n: s', 'hw', 'bad',
+                                {'a': 1.5, 'b': 'x'})
+    assert (arr.header.stamp.sec, arr.header.stamp.nanosec) == (12, 5)
+    (st,) = arr.status
+    assert (st.level, st.name, st.hardware_id, st.message) == \
+        (DiagnosticStatus.ERROR, 'n: s', 'hw', 'bad')
+    assert [(kv.key, kv.value) for kv in st.values] == [('a', '1.5'), ('b', 'x')]

@@ -74,20 +74,22 @@ find_program(BETTY_AVR_NM avr-nm)
 set(BETTY_AVR_ELF ${BETTY_REPO_ROOT}/build/firmware-avr/betty_firmware.elf CACHE FILEPATH
     "AVR firmware the stack probe runs")
 if(BETTY_SIMAVR_INCLUDE AND BETTY_SIMAVR_LIB AND BETTY_ELF_LIB AND BETTY_AVR_NM)
+  # The PC script and minimal servo bus both tools run the firmware against
+  add_library(soak_link STATIC tools/soak_link.c)
+  target_include_directories(soak_link PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools
+                                              ${BETTY_SIMAVR_INCLUDE})
+  # simavr's headers are not -Wextra clean: -Werror for these files, not for theirs
+  target_compile_options(soak_link PUBLIC ${BETTY_WARNINGS} -Wno-unused-parameter)
+  target_link_libraries(soak_link PUBLIC ${BETTY_SIMAVR_LIB} ${BETTY_ELF_LIB})
   add_executable(stack_probe tools/stack_probe.c)
-  target_include_directories(stack_probe PRIVATE ${BETTY_SIMAVR_INCLUDE})
-  # simavr's headers are not -Wextra clean: -Werror for this file, not for theirs
-  target_compile_options(stack_probe PRIVATE ${BETTY_WARNINGS} -Wno-unused-parameter)
-  target_link_libraries(stack_probe PRIVATE ${BETTY_SIMAVR_LIB} ${BETTY_ELF_LIB})
+  target_link_libraries(stack_probe PRIVATE soak_link)
   add_test(NAME avr_stack_headroom
     COMMAND sh -c "test -f '${BETTY_AVR_ELF}' || exit 77; \
 ${BETTY_AVR_NM} -S '${BETTY_AVR_ELF}' | $<TARGET_FILE:stack_probe> '${BETTY_AVR_ELF}' 4")
   set_tests_properties(avr_stack_headroom PROPERTIES SKIP_RETURN_CODE 77)
   # The bus never wedges under a PC link that never pauses (40 s simulated, ~15 s here)
   add_executable(bus_soak tools/bus_soak.c)
-  target_include_directories(bus_soak PRIVATE ${BETTY_SIMAVR_INCLUDE})
-  target_compile_options(bus_soak PRIVATE ${BETTY_WARNINGS} -Wno-unused-parameter)
-  target_link_libraries(bus_soak PRIVATE ${BETTY_SIMAVR_LIB} ${BETTY_ELF_LIB})
+  target_link_libraries(bus_soak PRIVATE soak_link)
   add_test(NAME avr_bus_soak
     COMMAND sh -c "test -f '${BETTY_AVR_ELF}' || exit 77; \
 $<TARGET_FILE:bus_soak> '${BETTY_AVR_ELF}' 40")

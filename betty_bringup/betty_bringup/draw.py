@@ -285,7 +285,7 @@ def _draw(args, w, procs, photo, out, report, timings, progress, t0):
     def tick():
         p = seen.progress
         progress.show('execute', float(p.get('progress', 0.0)), p.get('eta_s'))
-        up = seen.link.get('connected', 1.0) not in (0.0, 'False', 'false')
+        up = job.link_up(seen.link)
         ask_hw.tick(taken(), allowed=up)
         if w.hardware == 'bridge':
             if not up:

@@ -429,7 +429,7 @@ def _play(args, w, procs, pattern_path, out, result, progress):
     def tick():
         p = seen.progress
         progress.show('play', float(p.get('progress', 0.0)), p.get('eta_s'))
-        up = seen.link.get('connected', 1.0) not in (0.0, 'False', 'false')
+        up = job.link_up(seen.link)
         ask.tick(taken() or seen.trajectory is None, allowed=up)
 
     def finished():
@@ -472,7 +472,7 @@ def _play(args, w, procs, pattern_path, out, result, progress):
     # loudness: impact speed against the hardest planned strike
     speed = max([float(n['speed_m_s']) for n in plan['notes']] + [1e-6])
     events = [(h['trajectory_t_s'] - plan['offset_s'], h['pad'],
-               float(np.clip(h['speed_m_s'] / max(speed, 1e-6), 0.1, 1.0)))
+               float(np.clip(h['speed_m_s'] / speed, 0.1, 1.0)))
               for h in hits]
     result['wav_s'] = render_wav(out / 'hits.wav', events)
     progress.show('save', 1.0)

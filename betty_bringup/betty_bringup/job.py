@@ -71,6 +71,11 @@ def call(node, client, request, procs, tries: int = 4, per_try_s: float = 15.0):
     return None
 
 
+def link_up(link: dict) -> bool:
+    """A hardware node's link status values (DiagnosticStatus values; none yet = up)."""
+    return link.get('connected', 1.0) not in (0.0, 'False', 'false')
+
+
 class AskAgain:
     """Sends a message again when the node that should take it gives no sign of it.
 

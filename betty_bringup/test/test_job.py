@@ -123,3 +123,9 @@ def test_ask_again_resends_only_unanswered_and_at_most_tries_times():
     answered = job.AskAgain(lambda: sends.append(0), wait_s=1.0, clock=clock)
     clock.t += 10.0
     assert not answered.tick(True) and len(sends) == 2
+
+
+def test_link_up_reads_the_connected_value_in_any_of_its_forms():
+    assert job.link_up({}) and job.link_up({'connected': 1.0})
+    assert job.link_up({'connected': 'True'})
+    assert not any(job.link_up({'connected': v}) for v in (0.0, 'False', 'false'))

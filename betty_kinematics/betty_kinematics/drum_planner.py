@@ -98,15 +98,21 @@ class StrikeParams:
                              f'max_speed_fraction {self.max_speed_fraction}')
         return self
 
+    def down_s_at(self, speed_m_s: float) -> float:
+        """Down stroke at `speed_m_s`: raise height to the surface."""
+        return self.raise_m / speed_m_s
+
+    def after_s_at(self, speed_m_s: float) -> float:
+        """From the surface crossing to the end of the rebound, at `speed_m_s`."""
+        return (2.0 * self.press_m + self.raise_m) / speed_m_s + self.dwell_s
+
     @property
     def down_s(self) -> float:
-        """Down stroke: raise height to the surface."""
-        return self.raise_m / self.strike_speed_m_s
+        return self.down_s_at(self.strike_speed_m_s)
 
     @property
     def after_s(self) -> float:
-        """From the surface crossing to the end of the rebound."""
-        return (2.0 * self.press_m + self.raise_m) / self.strike_speed_m_s + self.dwell_s
+        return self.after_s_at(self.strike_speed_m_s)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -263,18 +269,12 @@ def strike_geometry(kit: _Kit, arm: str, pad) -> StrikeGeometry | None:
     radius = kit.hand_radius_m[arm]
     offset = radius * (1.0 - np.sin(np.radians(np.clip(dec, 0.0, 90.0))))
     ok = res.ok & (dec >= p.min_declination_deg)
-    down = np.broadcast_to([0.0, -p.strike_speed_m_s, 0.0], (n, 3))[..., None]
     for level in levels:
         pts = surface + np.stack([np.zeros(n), offset + level, np.zeros(n)], -1)
         sol = ik(pts, arm=arm, model=m)
-        ok &= sol.ok
-        # joint speeds of the straight-down stroke there (singular = too fast)
-        jac = jacobian(sol.q, arm=arm, model=m)
-        good = np.abs(np.linalg.det(jac)) > 1e-9
-        qd = np.full((n, 3), np.inf)
-        qd[good] = np.linalg.solve(jac[good], down[good])[..., 0]
-        ok &= np.all(np.abs(qd) <= SPEED_SAFETY * kit.vmax[arm], axis=-1)
-        ok &= _clear(sol.q, arm, m, p, target=pad.name)
+        ok &= sol.ok & _clear(sol.q, arm, m, p, target=pad.name)
+    # the straight-down stroke within the joint speeds all along the line
+    ok &= _line_max_speed(kit, arm, surface, offset) >= p.strike_speed_m_s
     if not ok.any():
         return None
     score = np.where(ok, SIDE[arm] * xz[:, 1] + 1e-5 * dec, -np.inf)
@@ -288,24 +288,28 @@ def strike_geometry(kit: _Kit, arm: str, pad) -> StrikeGeometry | None:
             break
         low = drum_sensing.lowest_point_m(sol.q, arm, m)
         tip_offset += float(point[1] - low[1])
-    max_speed = _line_max_speed(kit, arm, point, tip_offset)
+    max_speed = float(_line_max_speed(kit, arm, point[None], np.array([tip_offset]))[0])
     return _sample_strike(kit, arm, pad.name, point, float(dec[best]), tip_offset,
                           p.strike_speed_m_s, max_speed)
 
 
-def _line_max_speed(kit, arm, point, tip_offset) -> float:
-    """Fastest straight-down hand speed [m/s] the joints allow (SPEED_SAFETY x the limits)
-    anywhere on the strike line above `point`."""
+def _line_max_speed(kit, arm, points, tip_offsets, levels: int = 7) -> np.ndarray:
+    """(n, 3) surface points, (n,) DH-point offsets -> (n,) fastest straight-down hand speed
+    [m/s] the joints allow (SPEED_SAFETY x the limits) all along each strike line, from the
+    raise height to the press depth; 0 where the IK fails or the arm is singular."""
     p = kit.params
-    heights = np.linspace(p.raise_m, -p.press_m, 7)
-    pts = point + np.stack([np.zeros(7), tip_offset + heights, np.zeros(7)], -1)
-    sol = ik(pts, arm=arm, model=kit.model)
+    n = len(points)
+    heights = np.linspace(p.raise_m, -p.press_m, levels)
+    pts = (points[:, None, :] + np.zeros((n, levels, 3))).copy()
+    pts[..., 1] += tip_offsets[:, None] + heights[None, :]
+    sol = ik(pts.reshape(-1, 3), arm=arm, model=kit.model)
     jac = jacobian(sol.q, arm=arm, model=kit.model)
-    if not sol.ok.all() or np.any(np.abs(np.linalg.det(jac)) <= 1e-9):
-        return 0.0
-    per_m_s = np.abs(np.linalg.solve(jac, np.broadcast_to([0.0, -1.0, 0.0], (7, 3))[..., None])
-                     [..., 0])
-    return float(np.min(SPEED_SAFETY * kit.vmax[arm] / np.maximum(per_m_s, 1e-12)))
+    good = sol.ok & (np.abs(np.linalg.det(jac)) > 1e-9)
+    per_m_s = np.full((n * levels, 3), np.inf)
+    down = np.broadcast_to([0.0, -1.0, 0.0], (int(good.sum()), 3))[..., None]
+    per_m_s[good] = np.abs(np.linalg.solve(jac[good], down)[..., 0])
+    limit = SPEED_SAFETY * kit.vmax[arm] / np.maximum(per_m_s, 1e-12)
+    return limit.min(axis=-1).reshape(n, levels).min(axis=-1)
 
 
 def _sample_strike(kit, arm, pad_name, point, dec_deg, tip_offset, speed_m_s,
@@ -315,11 +319,10 @@ def _sample_strike(kit, arm, pad_name, point, dec_deg, tip_offset, speed_m_s,
     p = kit.params
     m = kit.model
     v = speed_m_s
-    down_s = p.raise_m / v
-    t_down = np.arange(-down_s, 0.0, p.sample_dt_s)
+    t_down = np.arange(-p.down_s_at(v), 0.0, p.sample_dt_s)
     t_press = p.press_m / v
     t_lift = t_press + p.dwell_s
-    t_up_end = (2.0 * p.press_m + p.raise_m) / v + p.dwell_s
+    t_up_end = p.after_s_at(v)
     rel = np.unique(np.concatenate([t_down, [0.0, t_press, t_lift],
                                     np.arange(t_lift, t_up_end, p.sample_dt_s),
                                     [t_up_end]]))

@@ -215,7 +215,6 @@ class _Kit:
         self.names = {arm: model.arm_joint_names(arm) for arm in ARMS}
         self.vmax = {arm: params.speed_fraction * model.max_speeds_rad_s(self.names[arm])
                      for arm in ARMS}
-        self.hand_radius_m = {arm: drum_sensing.hand_radius_m(model, arm) for arm in ARMS}
         self.variants = {}      # (arm, pad, speed) -> StrikeGeometry at that speed
         self.home = {arm: model.arm_pose('home', arm) for arm in ARMS}
 
@@ -266,8 +265,7 @@ def strike_geometry(kit: _Kit, arm: str, pad) -> StrikeGeometry | None:
     surface = np.stack([xz[:, 0], np.full(n, pad.top_y_m), xz[:, 1]], -1)
     res = ik(surface, arm=arm, model=m)
     dec = _declination(surface, res.q, arm, m)
-    radius = kit.hand_radius_m[arm]
-    offset = radius * (1.0 - np.sin(np.radians(np.clip(dec, 0.0, 90.0))))
+    offset = surface[:, 1] - drum_sensing.lowest_point_m(res.q, arm, m)[:, 1]
     ok = res.ok & (dec >= p.min_declination_deg)
     for level in levels:
         pts = surface + np.stack([np.zeros(n), offset + level, np.zeros(n)], -1)
@@ -326,6 +324,9 @@ def _sample_strike(kit, arm, pad_name, point, dec_deg, tip_offset, speed_m_s,
     rel = np.unique(np.concatenate([t_down, [0.0, t_press, t_lift],
                                     np.arange(t_lift, t_up_end, p.sample_dt_s),
                                     [t_up_end]]))
+    # one sample per instant: the grid can land within rounding of a breakpoint, and two
+    # samples 1e-17 s apart would read as an infinite joint speed
+    rel = rel[np.concatenate([np.diff(rel) > 1e-9, [True]])]     # the later: breakpoints
     height = np.where(rel <= t_press, -v * rel,
                       np.where(rel <= t_lift, -p.press_m, -p.press_m + v * (rel - t_lift)))
     height = np.minimum(height, p.raise_m)

@@ -64,10 +64,12 @@ def test_installed_model_is_found_through_the_ament_index(install):
 
 
 # import name -> the package.xml key a ROS install resolves it with (rosdep keys for Python
-# libraries); mujoco has no rosdep key and comes from pip (requirements.txt).
+# libraries); mujoco and face_recognition_models have no rosdep key and come from pip
+# (requirements.txt).
 ROSDEP_KEYS = {'cv2': 'python3-opencv', 'numpy': 'python3-numpy', 'yaml': 'python3-yaml',
                'serial': 'python3-serial', 'scipy': 'python3-scipy',
-               'skimage': 'python3-skimage', 'matplotlib': 'python3-matplotlib'}
+               'skimage': 'python3-skimage', 'matplotlib': 'python3-matplotlib',
+               'dlib': 'python3-dlib'}
 ROS_PACKAGES = re.compile(r'^(rclpy|\w+_msgs|std_srvs|rcl_interfaces|builtin_interfaces|'
                           r'ament_index_python|betty_\w+)$')
 

@@ -21,6 +21,11 @@ def build_parser() -> argparse.ArgumentParser:
     draw.add_argument('--port', help='serial port of the CM-2+ (with --robot)')
     draw.add_argument('--protocol', choices=('full10', 'paper8'), default='full10',
                       help='SYNC_WRITE resolution on the link (default full10)')
+    draw.add_argument('--style', choices=('lines', 'sketch', 'dots'), default='lines',
+                      help="lines (default), sketch (lines and hatched tone) or dots (the "
+                           "paper's pixel reduction, Fig. 11)")
+    draw.add_argument('--detail', choices=('low', 'medium', 'high'), default='medium',
+                      help='level of detail of the line art (default: medium)')
     draw.add_argument('--px-per-mm', type=float, default=4.0, dest='px_per_mm',
                       help='raster resolution of the fidelity metrics')
     draw.add_argument('--start-timeout-s', type=float, default=60.0)

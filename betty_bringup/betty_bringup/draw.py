@@ -36,6 +36,9 @@ STAGES = ('start', 'face', 'plan', 'ik', 'execute', 'save')
 IK_WAIT_S = 10.0       # ik_node answers a path in well under a second
 IK_ASKS = 6
 START_WAIT_S = 8.0     # the hardware reports a trajectory it took within ~1 s
+# --style dots: the pixel distance PD of the paper's reduction (Fig. 11) per --detail
+DOTS_PIXEL_DISTANCE = {'low': 14, 'medium': 10, 'high': 7}
+INK_TOLERANCE_MM = 1.0  # ink this close to the sitter's mask counts as the sitter's outline
 
 
 @dataclasses.dataclass
@@ -43,6 +46,7 @@ class Observed:
     """What the job saw on the graph, with the wall time it arrived."""
     edges: np.ndarray | None = None
     edges_t: float | None = None
+    subject: np.ndarray | None = None
     path: Path | None = None
     path_t: float | None = None
     trajectory: JointTrajectory | None = None
@@ -70,6 +74,8 @@ class DrawWatcher(Node):
                                               qos_profile_sensor_data)
         self.create_subscription(Image, '/betty/face_edges', self._on_edges,
                                  qos_profile_sensor_data)
+        self.create_subscription(Image, '/betty/face_subject', self._on_subject,
+                                 qos_profile_sensor_data)
         self.create_subscription(Path, '/betty/drawing_path', self._on_path, 10)
         # to send again what a node did not take (job.AskAgain): a path ik_node did not
         # answer (it ignores a copy by stamp), a trajectory the hardware did not start
@@ -90,6 +96,13 @@ class DrawWatcher(Node):
             self.seen.edges_t = time.monotonic()
         except ValueError as exc:
             self.get_logger().error(f'bad edge image: {exc}')
+
+    def _on_subject(self, msg):
+        from betty_vision import image_msg
+        try:
+            self.seen.subject = image_msg.to_gray8(msg) > 0
+        except ValueError as exc:
+            self.get_logger().error(f'bad subject mask: {exc}')
 
     def _on_path(self, msg):
         self.seen.path, self.seen.path_t = msg, time.monotonic()
@@ -153,7 +166,8 @@ def run(args) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise StageFailed(rep.EXIT_BAD_ARGUMENTS, f'cannot create --out {out}: {exc}')
-    for stale in ('edges.png', 'plan.svg', 'drawing.png', 'render.png', 'report.json'):
+    for stale in ('edges.png', 'subject.png', 'plan.svg', 'drawing.png', 'render.png',
+                  'report.json'):
         (out / stale).unlink(missing_ok=True)
 
     # Fast DDS moves camera-size images through shared memory only with a larger segment;
@@ -163,7 +177,8 @@ def run(args) -> int:
     os.environ.setdefault('MUJOCO_GL', 'egl')      # the twin renders offscreen
     hardware = 'bridge' if args.robot else 'sim'
     timings = {}
-    report = {'image': str(image_path), 'hardware': hardware, 'protocol': args.protocol}
+    report = {'image': str(image_path), 'hardware': hardware, 'protocol': args.protocol,
+              'style': args.style, 'detail': args.detail}
     progress = job.Progress()
     t0 = time.monotonic()
     procs = _start_nodes(args, out, hardware)
@@ -192,8 +207,11 @@ def run(args) -> int:
 
 def _start_nodes(args, out, hardware):
     logs = out / 'logs'
-    planner = {'svg_path': str(out / 'plan.svg')}
-    specs = [('betty_vision', 'face_edge_node', {}),
+    planner = {'svg_path': str(out / 'plan.svg'),
+               'mode': 'dots' if args.style == 'dots' else 'strokes',
+               'pixel_distance': DOTS_PIXEL_DISTANCE[args.detail]}
+    vision = {'style': args.style, 'detail': args.detail}
+    specs = [('betty_vision', 'face_edge_node', vision),
              ('betty_vision', 'path_planner_node', planner),
              ('betty_kinematics', 'ik_node', {})]
     if hardware == 'sim':
@@ -240,6 +258,10 @@ def _draw(args, w, procs, photo, out, report, timings, progress, t0):
         raise StageFailed(rep.EXIT_FAILED, 'face_edge_node did not answer within 30 s')
     timings['face'] = seen.edges_t - t_photo
     cv2.imwrite(str(out / 'edges.png'), seen.edges)
+    # the sitter's mask goes out with the line art; give it a moment to arrive
+    job.spin_until(w, lambda: seen.subject is not None, 2.0, procs)
+    if seen.subject is not None:
+        cv2.imwrite(str(out / 'subject.png'), seen.subject.astype(np.uint8) * 255)
 
     # -- plan -----------------------------------------------------------------------------
     progress.show('plan', 0.0)
@@ -383,6 +405,9 @@ def _fill_report(report, seen, out, duration_s, args):
         ink = _ink_mask(drawing, plan_raster.shape)
         report['fidelity_vs_edges'] = metrics.fidelity(ink, edge_raster, px_per_mm)
         report['fidelity_vs_plan'] = metrics.fidelity(ink, plan_raster, px_per_mm)
+        if seen.subject is not None and seen.subject.shape == seen.edges.shape:
+            report['background_ink_fraction'] = metrics.background_ink_fraction(
+                ink, seen.subject, mapping, px_per_mm, INK_TOLERANCE_MM)
     report['paper8_cost'] = {}
     for protocol in ('full10', 'paper8'):
         q_strokes = rep.quantised_strokes(strokes, model, protocol, drawing_path.sheet_to_torso,

@@ -42,6 +42,7 @@ TOPICS = (
     Topic('/betty/face_image', 'sensor_msgs/msg/Image', (), ('face_edge_node',)),
     Topic('/betty/face_edges', 'sensor_msgs/msg/Image', ('face_edge_node',),
           ('path_planner_node',)),
+    Topic('/betty/face_subject', 'sensor_msgs/msg/Image', ('face_edge_node',), ()),
     Topic('/betty/drawing_path', 'nav_msgs/msg/Path', ('path_planner_node',), ('ik_node',)),
     Topic('/betty/joint_trajectory', 'trajectory_msgs/msg/JointTrajectory',
           ('ik_node', 'drum_node'), ('bridge_node', 'sim_node')),

@@ -2,8 +2,12 @@
 
 Subscribes /camera/image_raw (stream: a face in `consecutive_detections` checks taken at
 least `detection_interval_s` apart triggers one drawing) and /betty/face_image (one image
-with a face triggers one drawing), both SensorData QoS. Publishes the edges of the largest
-face, cropped with `margin`, on /betty/face_edges (mono8, SensorData QoS), and its status on
+with a face triggers one drawing), both SensorData QoS. Publishes the line art of the
+largest face on /betty/face_edges (mono8, SensorData QoS): with `line_method` 'fdog' (the
+default) the portrait pipeline of `portrait` (landmarks, subject mask, flow-based lines,
+features, hatching for `style` 'sketch', at `detail`), with 'canny' the paper's Canny edges
+of the face crop (`margin`). With 'fdog' the sitter's mask goes out on /betty/face_subject
+(mono8, 255 = the sitter, the same pixels and header as the line art). Status on
 /diagnostics (an event at once, and a summary every second).
 A photo with no face publishes nothing downstream: it logs "no face found" and reports WARN.
 A malformed image message is rejected (ERROR on /diagnostics) and the node keeps running.
@@ -23,7 +27,9 @@ from betty_vision import edges
 from betty_vision import face
 from betty_vision import gate
 from betty_vision import image_msg
+from betty_vision import landmarks
 from betty_vision import params
+from betty_vision import portrait
 from betty_vision import spin
 
 DIAG_NAME = 'face_edge_node'
@@ -45,6 +51,9 @@ class FaceEdgeNode(Node):
         self.last_status = (diagnostics.OK, 'waiting for images', {})
         self.edges_pub = self.create_publisher(Image, '/betty/face_edges',
                                                qos_profile_sensor_data)
+        self.subject_pub = self.create_publisher(Image, '/betty/face_subject',
+                                                 qos_profile_sensor_data)
+        landmarks.load()         # the model takes ~1 s to load: not on the first photo
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Image, '/camera/image_raw', self._on_stream,
                                  qos_profile_sensor_data)
@@ -133,18 +142,48 @@ class FaceEdgeNode(Node):
     def _publish_edges(self, msg, gray, boxes, topic):
         t0 = time.perf_counter()
         box = face.largest(boxes)
-        edge_image = edges.face_edges(gray, box, self.settings.margin,
-                                      self.settings.edge_config)
+        values = {}
+        if self.settings.line_method == 'canny':
+            edge_image = edges.face_edges(gray, box, self.settings.margin,
+                                          self.settings.edge_config)
+        else:
+            try:
+                art = portrait.make(self._colour(msg, gray), box,
+                                    self.settings.portrait_config)
+            except (ValueError, cv2.error) as exc:
+                self.counts['rejected'] += 1
+                text = f'cannot make the line art of face {box} on {topic}: {exc}'
+                self.get_logger().error(text)
+                self._report(diagnostics.ERROR, text, {'topic': topic})
+                return
+            edge_image = art.line_art
+            subject = image_msg.fill_message(
+                Image(), art.subject.astype('uint8') * 255, 'mono8')
+            subject.header = msg.header
+            self.subject_pub.publish(subject)
+            values = {'style': self.settings.portrait_config.style,
+                      'detail': self.settings.portrait_config.detail,
+                      'subject_fraction': f'{art.subject.mean():.3f}',
+                      'frame_px': ' '.join(f'{v:.1f}' for v in art.frame),
+                      **{k: f'{v:.4f}' for k, v in art.timings_s.items()}}
         out = image_msg.fill_message(Image(), edge_image, 'mono8')
         out.header = msg.header
         self.edges_pub.publish(out)
         self.counts['published'] += 1
         text = (f'face {box} (x, y, w, h) in the image on {topic}: published '
-                f'{edge_image.shape[1]}x{edge_image.shape[0]} edges')
+                f'{edge_image.shape[1]}x{edge_image.shape[0]} line art '
+                f'({self.settings.line_method})')
         self.get_logger().info(text)
         self._report(diagnostics.OK, text, {
             'topic': topic, 'faces': len(boxes), 'edge_pixels': int((edge_image > 0).sum()),
-            'edges_time_s': f'{time.perf_counter() - t0:.4f}'})
+            'edges_time_s': f'{time.perf_counter() - t0:.4f}', **values})
+
+    def _colour(self, msg, gray):
+        """The image in colour (BGR) when the message has colour, else its grey."""
+        try:
+            return image_msg.to_bgr8(msg)
+        except image_msg.ImageMessageError:
+            return gray
 
     # -- diagnostics ----------------------------------------------------------------------------
     def _report(self, level, text, values):

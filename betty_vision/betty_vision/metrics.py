@@ -12,6 +12,8 @@ sheet v in [row, row + 1) / px_per_mm, u in [col, col + 1) / px_per_mm.
     f1_score(drawn, target, px_per_mm, tolerance_mm=1.0)          -> (precision, recall, f1)
     fidelity(drawn, target, px_per_mm)                             -> dict of the above
     summary(strokes, ...)                                          -> dict for report.json
+    sheet_mask(mask_px, mapping, sheet_size_mm, px_per_mm)        -> a line-art mask on the sheet
+    background_ink_fraction(ink, mask_px, mapping, px_per_mm)     -> ink outside the sitter
 """
 from __future__ import annotations
 
@@ -181,3 +183,39 @@ def summary(strokes, pen_down_speed_mm_s: float = 20.0, pen_up_speed_mm_s: float
         'drawing_time_s': drawing_time_s(strokes, pen_down_speed_mm_s, pen_up_speed_mm_s,
                                          lift_time_s, start_mm),
     }
+
+
+def sheet_mask(mask_px: np.ndarray, mapping, sheet_size_mm, px_per_mm: float = 4.0
+               ) -> np.ndarray:
+    """A mask over the line-art pixels (e.g. the sitter) -> the same mask over a sheet raster.
+
+    `mapping` is the planner's SheetMapping of that line art (pixel index -> sheet mm).
+    """
+    shape = _raster_shape(sheet_size_mm, px_per_mm)
+    su, sv = mapping.mm_per_px_col, mapping.mm_per_px_row
+    # raster pixel (x, y) has its centre at ((x + 0.5), (y + 0.5)) / px_per_mm in sheet mm
+    m = np.array([[1.0 / (px_per_mm * su), 0.0, (0.5 / px_per_mm - mapping.offset_u_mm) / su],
+                  [0.0, 1.0 / (px_per_mm * sv), (0.5 / px_per_mm - mapping.offset_v_mm) / sv]])
+    src = np.asarray(mask_px).astype(np.uint8) * 255
+    out = cv2.warpAffine(src, m, (shape[1], shape[0]), flags=cv2.INTER_NEAREST |
+                         cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    return out > 0
+
+
+def background_ink_fraction(ink: np.ndarray, mask_px: np.ndarray, mapping,
+                            px_per_mm: float = 4.0, tolerance_mm: float = 1.0) -> float:
+    """Share of the ink of a sheet raster lying more than tolerance_mm outside the sitter.
+
+    ink: (H, W) sheet raster (nonzero = ink); mask_px: the sitter's mask over the line-art
+    pixels that `mapping` maps onto the sheet. The tolerance lets the outline of the
+    sitter, drawn on the mask's edge with a pen of finite width, count as the sitter's.
+    No ink: 0.0.
+    """
+    ink = np.asarray(ink) > 0
+    total = int(ink.sum())
+    if total == 0:
+        return 0.0
+    sheet_size_mm = (ink.shape[1] / px_per_mm, ink.shape[0] / px_per_mm)
+    subject = sheet_mask(mask_px, mapping, sheet_size_mm, px_per_mm)
+    outside = _distance_to(subject) > tolerance_mm * px_per_mm
+    return float((ink & outside).sum()) / total

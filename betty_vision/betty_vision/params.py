@@ -11,6 +11,7 @@ import dataclasses
 from betty_vision import edges
 from betty_vision import face
 from betty_vision import planner
+from betty_vision import portrait
 
 FACE_EDGE_DEFAULTS = {
     'margin': face.DEFAULT_MARGIN,          # crop margin, fraction of the face box per side
@@ -18,7 +19,10 @@ FACE_EDGE_DEFAULTS = {
     'detection_interval_s': 1.0,            # stream gate: least time between checks [s]
     'detector': 'fast',                     # 'fast' (two-pass) or 'paper' (full resolution)
     'min_face_px': face.DEFAULT_CONFIG.min_face_px,
-    'edge_size_px': edges.DEFAULT_CONFIG.size_px,
+    'style': 'lines',                       # 'lines', 'sketch' (+ hatching), 'dots' (lines)
+    'detail': 'medium',                     # 'low', 'medium', 'high'
+    'line_method': 'fdog',                  # 'fdog' (the portrait pipeline) or 'canny' (paper)
+    'edge_size_px': edges.DEFAULT_CONFIG.size_px,   # canny: side of the edge image
     'canny_mode': 'auto',                   # 'auto' (from the median) or 'manual'
     'canny_low': 50.0,                      # manual mode thresholds
     'canny_high': 150.0,
@@ -30,6 +34,7 @@ PLANNER_DEFAULTS = {
     'mode': 'strokes',                      # 'strokes' or 'dots' (the paper)
     'pixel_distance': 10,                   # PD of the dots mode [px]
     'simplify_tol_mm': planner.PlannerConfig.simplify_tol_mm,
+    'smooth_mm': planner.PlannerConfig.smooth_mm,
     'min_stroke_mm': planner.PlannerConfig.min_stroke_mm,
     'merge_tol_mm': planner.PlannerConfig.merge_tol_mm,
     'keep_aspect': True,
@@ -46,6 +51,8 @@ class FaceEdgeSettings:
     margin: float
     consecutive: int
     interval_s: float
+    line_method: str = 'fdog'
+    portrait_config: portrait.PortraitConfig = portrait.PortraitConfig()
 
 
 def _merged(values: dict, defaults: dict) -> dict:
@@ -75,14 +82,19 @@ def face_edge_configs(values: dict) -> FaceEdgeSettings:
         high_threshold=float(p['canny_high']) if manual else None,
         auto_sigma=float(p['auto_sigma']), min_component_px=p['min_component_px'])
     detector_config = face.DetectorConfig(min_face_px=float(p['min_face_px']))
+    if p['line_method'] not in ('fdog', 'canny'):
+        raise ValueError(f"line_method must be 'fdog' or 'canny', got {p['line_method']!r}")
+    portrait_config = portrait.config_for(p['style'], p['detail'])
     return FaceEdgeSettings(p['detector'], detector_config, edge_config, float(p['margin']),
-                            p['consecutive_detections'], float(p['detection_interval_s']))
+                            p['consecutive_detections'], float(p['detection_interval_s']),
+                            p['line_method'], portrait_config)
 
 
 def planner_config(values: dict) -> planner.PlannerConfig:
     p = _merged(values, PLANNER_DEFAULTS)
     return planner.PlannerConfig(
         mode=p['mode'], pixel_distance=p['pixel_distance'],
-        simplify_tol_mm=float(p['simplify_tol_mm']), min_stroke_mm=float(p['min_stroke_mm']),
+        simplify_tol_mm=float(p['simplify_tol_mm']), smooth_mm=float(p['smooth_mm']),
+        min_stroke_mm=float(p['min_stroke_mm']),
         merge_tol_mm=float(p['merge_tol_mm']), keep_aspect=bool(p['keep_aspect']),
         two_opt_passes=p['two_opt_passes'])

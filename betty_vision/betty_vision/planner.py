@@ -35,6 +35,7 @@ import dataclasses
 import time
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
 from scipy.spatial import cKDTree
 from skimage.morphology import skeletonize
 
@@ -46,6 +47,7 @@ class PlannerConfig:
     mode: str = 'strokes'
     pixel_distance: int = 10          # PD of the dots mode [px] (the paper drew with PD = 10)
     simplify_tol_mm: float = 0.2      # Douglas-Peucker tolerance [mm]
+    smooth_mm: float = 0.5            # Gaussian smoothing of traced strokes along the arc [mm]
     min_stroke_mm: float = 1.5        # shorter strokes are dropped [mm]
     merge_tol_mm: float = 0.75        # strokes whose ends are this close are joined [mm]
     keep_aspect: bool = True          # one scale for both image axes, centred
@@ -58,7 +60,7 @@ class PlannerConfig:
         pd = self.pixel_distance
         if isinstance(pd, bool) or not isinstance(pd, (int, np.integer)) or pd < 1:
             raise ValueError(f'pixel_distance must be an integer >= 1, got {pd!r}')
-        for name in ('simplify_tol_mm', 'min_stroke_mm', 'merge_tol_mm'):
+        for name in ('simplify_tol_mm', 'smooth_mm', 'min_stroke_mm', 'merge_tol_mm'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value >= 0 and np.isfinite(value)):
                 raise ValueError(f'{name} must be a finite number >= 0, got {value!r}')
@@ -232,6 +234,48 @@ def _drop_collinear(points: np.ndarray) -> np.ndarray:
     keep = np.ones(len(points), bool)
     keep[1:-1] = (np.abs(cross) > 1e-9 * (1.0 + np.abs(dot))) | (dot <= 0)
     return points[keep]
+
+
+def resample(points, step_mm: float) -> np.ndarray:
+    """(N, 2) polyline -> (M, 2) points every step_mm of arc length, both ends kept."""
+    points = np.asarray(points, dtype=float)
+    if len(points) < 2:
+        return points
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    if arc[-1] <= step_mm:
+        return points[[0, -1]] if arc[-1] > 0 else points[:1]
+    at = np.linspace(0.0, arc[-1], int(np.ceil(arc[-1] / step_mm)) + 1)
+    return np.stack([np.interp(at, arc, points[:, 0]), np.interp(at, arc, points[:, 1])],
+                    axis=1)
+
+
+def smooth(points, sigma_mm: float, step_mm: float = 0.2) -> np.ndarray:
+    """A traced pixel chain -> a smooth curve: resampled every step_mm, each coordinate
+    filtered with a Gaussian of sigma_mm along the arc (closed loops wrap around), both ends
+    of an open stroke kept where they were (junctions stay joined). sigma_mm = 0: as is.
+
+    Pixel chains move in 45-degree steps; without this their staircase stays in the plan
+    (Douglas-Peucker keeps every step larger than its tolerance).
+    """
+    points = np.asarray(points, dtype=float)
+    if sigma_mm <= 0 or len(points) < 3:
+        return points
+    closed = np.linalg.norm(points[0] - points[-1]) < 1e-9
+    dense = resample(points, step_mm)
+    if len(dense) < 3:
+        return dense
+    sigma = sigma_mm / step_mm
+    if closed:
+        out = gaussian_filter1d(dense[:-1], sigma, axis=0, mode='wrap')
+        return np.vstack([out, out[:1]])
+    # reflect about the ends (odd extension) so the curve keeps its direction there
+    pad = min(len(dense) - 1, int(np.ceil(3 * sigma)))
+    head = 2 * dense[0] - dense[pad:0:-1]
+    tail = 2 * dense[-1] - dense[-2:-pad - 2:-1]
+    ext = gaussian_filter1d(np.vstack([head, dense, tail]), sigma, axis=0, mode='nearest')
+    out = ext[pad:pad + len(dense)]
+    out[0], out[-1] = dense[0], dense[-1]
+    return out
 
 
 def simplify(points, tolerance_mm: float) -> np.ndarray:
@@ -488,7 +532,7 @@ def plan_strokes(edge_image, mapping: SheetMapping, config: PlannerConfig) -> Pl
     strokes = [mapping.pixels_to_sheet(p[:, 0], p[:, 1]) for p in traced]
     t2 = time.perf_counter()
     strokes = merge_strokes(strokes, config.merge_tol_mm)
-    strokes = [simplify(s, config.simplify_tol_mm) for s in strokes]
+    strokes = [simplify(smooth(s, config.smooth_mm), config.simplify_tol_mm) for s in strokes]
     strokes = [s for s in strokes if polyline_length(s) >= max(config.min_stroke_mm, 1e-9)]
     t3 = time.perf_counter()
     unordered = strokes

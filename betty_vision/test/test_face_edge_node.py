@@ -11,6 +11,7 @@ from sensor_msgs.msg import Image
 
 from betty_vision import diagnostics
 from betty_vision import image_msg
+from betty_vision import portrait
 
 
 class Probe:
@@ -48,7 +49,8 @@ def test_a_face_image_gives_edges(make_rig, astronaut):
     out = probe.edges[0]
     assert out.encoding == 'mono8' and out.header.frame_id == 'camera'
     edges = image_msg.to_array(out)
-    assert edges.shape == (256, 256) and 0.01 < (edges > 0).mean() < 0.12
+    size = portrait.PortraitConfig().size_px
+    assert edges.shape == (size, size) and 0.01 < (edges > 0).mean() < 0.12
     assert rig.spin_until(lambda: any('published' in s.message
                                       for s in probe.statuses(diagnostics.OK)))
 

@@ -1,0 +1,512 @@
+"""A photo and a face box -> the line art of the sitter: what Betty draws.
+
+Pipeline (every number below is a field of `PortraitConfig`, set by `detail`):
+1. landmarks: dlib's 68 points of the face (`landmarks.locate`);
+2. framing: a square around the head, from the landmarks (the face's width w sets the
+   scale): `frame_side` x w wide, top `frame_top` x w above the brows, so hair, ears, neck
+   and the shoulder line are in; out-of-photo parts count as background; resized to
+   `size_px`;
+3. subject: GrabCut (OpenCV) on the frame, seeded from the landmarks: the face hull is
+   sure foreground, a head ellipse and a neck-and-shoulders shape are probable foreground,
+   the frame's top and side borders outside them and any part outside the photo sure
+   background; the result is kept to the component that holds the face, holes filled,
+   smoothed, and bounded by a generous envelope of head and shoulders;
+4. lines: the flow-based DoG (`fdog`, Kang et al. 2007) of the contrast-normalised grey,
+   kept inside the subject (plus a 2 px rim so that the silhouette line survives), pieces
+   shorter than `min_line_px` dropped;
+5. features from the landmarks, drawn as smooth curves (Catmull-Rom through the points):
+   each eye its upper and lower lid, an iris (radius `iris_frac` x eye width, clipped by the
+   lids, centred on the darkest part of the eye) and a pupil; each brow a tapered outline;
+   the lips their outer outline and the mouth line (both inner lines when the mouth is
+   open); the nostrils; the jaw from ear to ear where the FDoG found no line near it. FDoG
+   lines inside the eyes, brows and lips are replaced by these curves, so the features are
+   always there and never merge into loops;
+6. tone (`style='sketch'` only): regions darker than `hatch_levels` fractions of the skin's
+   median grey are hatched with parallel lines `hatch_spacing_px` apart, one direction per
+   level (45 deg, then -45 deg: cross-hatching), each line's pieces joined into a zigzag
+   where the turn stays inside the region, so the pen rarely lifts.
+Output: `Portrait` with the line art ((size_px, size_px) uint8, 255 = ink: the mono8 of
+/betty/face_edges), the subject mask, the landmarks in line-art pixels and the frame in
+photo pixels. Nothing here imports rclpy.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import cv2
+import numpy as np
+
+from betty_vision import face as _face
+from betty_vision import fdog
+from betty_vision import landmarks as lm
+
+STYLES = ('lines', 'sketch', 'dots')
+DETAILS = ('low', 'medium', 'high')
+
+
+@dataclasses.dataclass(frozen=True)
+class PortraitConfig:
+    style: str = 'lines'             # 'lines', 'sketch' (lines + hatching), 'dots' (lines)
+    detail: str = 'medium'
+    size_px: int = 320               # side of the line art [px]
+    frame_side: float = 1.7          # frame side / face width
+    frame_top: float = 0.7           # frame top above the brows / face width
+    grabcut_px: int = 160            # GrabCut runs at this side [px]
+    grabcut_iterations: int = 4
+    fdog_tau: float = 0.5            # FDoG line threshold (lower: fewer lines)
+    fdog_sigma_c_px: float = 1.0
+    fdog_sigma_m_px: float = 3.0
+    min_line_px: int = 14            # FDoG pieces with fewer pixels are dropped
+    iris_frac: float = 0.21          # iris radius / eye width
+    hatch_levels: tuple = (0.62, 0.38)   # hatch where grey < level x skin median grey
+    hatch_spacing_px: float = 4.0
+    hatch_min_px: float = 8.0        # shorter hatch pieces are dropped [px]
+    # drawing-time budget of the FDoG lines (the features are always drawn): the smallest
+    # pieces go first until the estimate fits. Estimate per piece: a pen lift and travel
+    # (`piece_cost_s`), plus its length at `pen_speed_mm_s` (corners included)
+    line_budget_s: float = 48.0
+    piece_cost_s: float = 0.9
+    pen_speed_mm_s: float = 35.0
+    sheet_mm: float = 120.0          # side of the drawing area the art is mapped onto [mm]
+
+    def __post_init__(self):
+        if self.style not in STYLES:
+            raise ValueError(f'style must be one of {STYLES}, got {self.style!r}')
+        if self.detail not in DETAILS:
+            raise ValueError(f'detail must be one of {DETAILS}, got {self.detail!r}')
+        size = self.size_px
+        if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or \
+                not 64 <= size <= 2048:
+            raise ValueError(f'size_px must be an integer in [64, 2048], got {size!r}')
+        for name in ('frame_side', 'fdog_sigma_c_px', 'fdog_sigma_m_px', 'iris_frac',
+                     'hatch_spacing_px'):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
+        if not 0 < self.fdog_tau < 1:
+            raise ValueError(f'fdog_tau must be in (0, 1), got {self.fdog_tau!r}')
+        if self.min_line_px < 0 or self.hatch_min_px < 0:
+            raise ValueError('min_line_px and hatch_min_px must be >= 0')
+        if not all(0 < v < 1.5 for v in self.hatch_levels):
+            raise ValueError(f'hatch_levels must lie in (0, 1.5), got {self.hatch_levels!r}')
+
+
+# detail -> the fields it sets (a user's explicit fields win, see `config_for`)
+DETAIL_PRESETS = {
+    'low': {'size_px': 256, 'fdog_tau': 0.35, 'fdog_sigma_c_px': 1.2, 'min_line_px': 24,
+            'hatch_levels': (0.55,), 'hatch_spacing_px': 4.0, 'line_budget_s': 30.0},
+    'medium': {'size_px': 320, 'fdog_tau': 0.5, 'fdog_sigma_c_px': 1.0, 'min_line_px': 14,
+               'hatch_levels': (0.62, 0.38), 'hatch_spacing_px': 4.0, 'line_budget_s': 48.0},
+    'high': {'size_px': 400, 'fdog_tau': 0.65, 'fdog_sigma_c_px': 1.0, 'min_line_px': 10,
+             'hatch_levels': (0.7, 0.45, 0.3), 'hatch_spacing_px': 4.0, 'line_budget_s': 80.0},
+}
+
+
+def config_for(style: str = 'lines', detail: str = 'medium', **fields) -> PortraitConfig:
+    """The config of a style and detail level; `fields` override single values."""
+    if detail not in DETAIL_PRESETS:
+        raise ValueError(f'detail must be one of {DETAILS}, got {detail!r}')
+    return PortraitConfig(style=style, detail=detail, **{**DETAIL_PRESETS[detail], **fields})
+
+
+@dataclasses.dataclass
+class Portrait:
+    line_art: np.ndarray        # (N, N) uint8, 255 = ink
+    subject: np.ndarray         # (N, N) bool, the sitter
+    points: np.ndarray          # (68, 2) landmarks in line-art pixels (x, y)
+    frame: tuple                # (x0, y0, side) of the line art in photo pixels
+    layers: dict                # name -> (N, N) bool: 'fdog', 'features', 'hatching'
+    timings_s: dict
+
+    @property
+    def scale(self) -> float:
+        """Line-art pixels per photo pixel."""
+        return self.line_art.shape[0] / self.frame[2]
+
+    def to_photo(self, xy: np.ndarray) -> np.ndarray:
+        """(..., 2) line-art pixels (x, y) -> photo pixels."""
+        return np.asarray(xy, float) / self.scale + np.array(self.frame[:2], float)
+
+
+# -- framing -----------------------------------------------------------------------------
+def frame_of(points: np.ndarray, config: PortraitConfig = PortraitConfig()) -> tuple:
+    """(68, 2) photo landmarks -> (x0, y0, side) of the square frame [photo px]."""
+    w = max(lm.face_width(points), 1.0)
+    cx = 0.5 * (points[lm.JAW, 0].min() + points[lm.JAW, 0].max())
+    brow_y = min(points[lm.BROW_R, 1].min(), points[lm.BROW_L, 1].min())
+    side = config.frame_side * w
+    return (cx - 0.5 * side, brow_y - config.frame_top * w, side)
+
+
+def crop_frame(image: np.ndarray, frame: tuple, size_px: int) -> tuple:
+    """Photo (grey or BGR) and a frame -> ((N, N[, 3]) uint8 crop, (N, N) bool inside-photo).
+
+    Parts of the frame outside the photo are filled with the photo's border colour
+    (replicated) and flagged False in the second array.
+    """
+    x0, y0, side = frame
+    scale = size_px / side
+    m = np.array([[scale, 0, -x0 * scale], [0, scale, -y0 * scale]], dtype=np.float64)
+    interp = cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
+    crop = cv2.warpAffine(image, m, (size_px, size_px), flags=interp,
+                          borderMode=cv2.BORDER_REPLICATE)
+    inside = cv2.warpAffine(np.full(image.shape[:2], 255, np.uint8), m, (size_px, size_px),
+                            flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
+                            borderValue=0) > 0
+    return crop, inside
+
+
+# -- subject mask ----------------------------------------------------------------------------
+def _head_shapes(points: np.ndarray, size: int) -> dict:
+    """Seed shapes in frame pixels: face hull, head ellipse, neck and shoulders."""
+    w = lm.face_width(points)
+    hull = cv2.convexHull(points.astype(np.float32)).reshape(-1, 2)
+    brow_y = min(points[lm.BROW_R, 1].min(), points[lm.BROW_L, 1].min())
+    chin = points[8]
+    cx = 0.5 * (points[0, 0] + points[16, 0])
+    # the head with its hair: from ~0.65 w above the brows to the chin, ears included
+    head = ((float(cx), float(0.5 * (brow_y + chin[1]) - 0.25 * w)),
+            (float(1.5 * w), float(1.8 * w)), 0.0)
+    neck_top = chin[1] - 0.15 * w
+    neck = np.array([[chin[0] - 0.3 * w, neck_top], [chin[0] + 0.3 * w, neck_top],
+                     [chin[0] + 0.34 * w, chin[1] + 0.35 * w],
+                     [chin[0] - 0.34 * w, chin[1] + 0.35 * w]])
+    sh_top = chin[1] + 0.3 * w
+    shoulders = np.array([[chin[0] - 0.45 * w, sh_top], [chin[0] + 0.45 * w, sh_top],
+                          [chin[0] + 1.3 * w, size + 1.0], [chin[0] - 1.3 * w, size + 1.0]])
+    # just below the chin, centred: the neck and the top of the chest, the sitter's for sure
+    chest = np.array([[chin[0] - 0.18 * w, chin[1] + 0.12 * w], [chin[0] + 0.18 * w,
+                      chin[1] + 0.12 * w], [chin[0] + 0.25 * w, chin[1] + 0.6 * w],
+                      [chin[0] - 0.25 * w, chin[1] + 0.6 * w]])
+    return {'hull': hull, 'head': head, 'neck': neck, 'shoulders': shoulders, 'chest': chest,
+            'w': w}
+
+
+def _fill(shape, size, draw) -> np.ndarray:
+    canvas = np.zeros((size, size), np.uint8)
+    draw(canvas)
+    return canvas > 0
+
+
+def subject_mask(crop_bgr: np.ndarray, inside: np.ndarray, points: np.ndarray,
+                 config: PortraitConfig = PortraitConfig()) -> np.ndarray:
+    """(N, N, 3) frame, (N, N) inside-photo flags, (68, 2) frame landmarks -> (N, N) bool."""
+    size = crop_bgr.shape[0]
+    g = config.grabcut_px
+    k = g / size
+    small = cv2.resize(crop_bgr, (g, g), interpolation=cv2.INTER_AREA)
+    small_inside = cv2.resize(inside.astype(np.uint8), (g, g),
+                              interpolation=cv2.INTER_NEAREST) > 0
+    s = _head_shapes(points * k, g)
+    (hc, (ha, hb), _) = s['head']
+    hull = _fill(None, g, lambda c: cv2.fillConvexPoly(c, np.round(s['hull']).astype(np.int32), 1))
+    face_core = cv2.erode(hull.astype(np.uint8), np.ones((3, 3), np.uint8), iterations=2) > 0
+    chest = _fill(None, g, lambda c: cv2.fillConvexPoly(
+        c, np.round(s['chest']).astype(np.int32), 1))
+    face_core |= chest & small_inside
+    head = _fill(None, g, lambda c: cv2.ellipse(c, s['head'], 1, -1))
+    big_head = _fill(None, g, lambda c: cv2.ellipse(
+        c, (hc, (1.3 * ha, 1.2 * hb), 0.0), 1, -1))
+    body = _fill(None, g, lambda c: (
+        cv2.fillConvexPoly(c, np.round(s['neck']).astype(np.int32), 1),
+        cv2.fillConvexPoly(c, np.round(s['shoulders']).astype(np.int32), 1)))
+    envelope = big_head | body
+    # the background is learnt from where a portrait's background is: the top and side
+    # borders and the upper corners beside the head; everything else may be the sitter
+    mask = np.full((g, g), cv2.GC_PR_FGD, np.uint8)
+    border = max(2, g // 25)
+    edge = np.zeros((g, g), bool)
+    edge[:border, :] = edge[:, :border] = edge[:, -border:] = True
+    mask[~(head | body)] = cv2.GC_PR_BGD
+    mask[(edge & ~head) | ~envelope | ~small_inside] = cv2.GC_BGD
+    mask[face_core] = cv2.GC_FGD
+    bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
+    try:
+        cv2.grabCut(small, mask, None, bgd, fgd, config.grabcut_iterations,
+                    cv2.GC_INIT_WITH_MASK)
+        fg = (mask == cv2.GC_FGD) | (mask == cv2.GC_PR_FGD)
+    except cv2.error:                  # a flat frame: GrabCut cannot model two colours
+        fg = head | body
+    fg &= envelope & small_inside
+    fg |= face_core
+    fg = _largest_with(fg, face_core)
+    radius = max(1, g // 60)
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+    fg = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_CLOSE, kernel) > 0
+    fg = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN, kernel) > 0
+    fg = _fill_holes(fg | face_core)
+    big = cv2.resize(fg.astype(np.uint8) * 255, (size, size), interpolation=cv2.INTER_LINEAR)
+    return (big >= 128) & inside
+
+
+def _largest_with(mask: np.ndarray, seed: np.ndarray) -> np.ndarray:
+    """The 8-connected components of mask that touch seed."""
+    count, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
+    keep = np.unique(labels[seed & mask])
+    keep = keep[keep > 0]
+    return np.isin(labels, keep)
+
+
+def _fill_holes(mask: np.ndarray) -> np.ndarray:
+    padded = np.pad(mask.astype(np.uint8), 1)
+    flood = padded.copy()
+    cv2.floodFill(flood, None, (0, 0), 1)
+    holes = flood[1:-1, 1:-1] == 0
+    return mask | holes
+
+
+# -- curves ------------------------------------------------------------------------------------
+def catmull_rom(points: np.ndarray, closed: bool = False, samples: int = 8) -> np.ndarray:
+    """(K, 2) control points -> (M, 2) a smooth curve through all of them (centripetal-free,
+    uniform Catmull-Rom), `samples` per span; closed curves end where they start."""
+    p = np.asarray(points, dtype=float)
+    if len(p) < 3:
+        return p
+    ext = np.vstack([p[-1:], p, p[:2]]) if closed else np.vstack([2 * p[0] - p[1], p,
+                                                                  2 * p[-1] - p[-2]])
+    spans = len(p) if closed else len(p) - 1
+    t = np.linspace(0, 1, samples, endpoint=False)[:, None]
+    out = []
+    for i in range(spans):
+        p0, p1, p2, p3 = ext[i], ext[i + 1], ext[i + 2], ext[i + 3]
+        out.append(0.5 * (2 * p1 + (-p0 + p2) * t + (2 * p0 - 5 * p1 + 4 * p2 - p3) * t ** 2
+                          + (-p0 + 3 * p1 - 3 * p2 + p3) * t ** 3))
+    out.append(p[:1] if closed else p[-1:])
+    return np.vstack(out)
+
+
+def _poly(canvas, curve, closed=False):
+    pts = np.round(curve).astype(np.int32).reshape(-1, 1, 2)
+    cv2.polylines(canvas, [pts], closed, 255, 1, cv2.LINE_8)
+
+
+def _eye_curves(points, idx):
+    e = points[idx]
+    upper = catmull_rom(e[[0, 1, 2, 3]])
+    lower = catmull_rom(e[[3, 4, 5, 0]])
+    return upper, lower
+
+
+def _iris(gray, points, idx, frac):
+    """Centre and radius of the iris of one eye [frame px]."""
+    e = points[idx]
+    width = float(np.linalg.norm(e[3] - e[0]))
+    radius = max(1.5, frac * width)
+    poly = np.round(e).astype(np.int32)
+    region = np.zeros(gray.shape, np.uint8)
+    cv2.fillConvexPoly(region, poly, 1)
+    ys, xs = np.nonzero(region)
+    centre = e.mean(axis=0)
+    if len(xs) >= 4:
+        vals = gray[ys, xs].astype(float)
+        dark = vals <= np.percentile(vals, 30)
+        if dark.any():
+            c = np.array([xs[dark].mean(), ys[dark].mean()])
+            # stay on the eye's axis band: the iris centre moves along the eye, not off it
+            lim = 0.5 * width - 0.5 * radius
+            axis = (e[3] - e[0]) / max(width, 1e-6)
+            along = float(np.clip(np.dot(c - centre, axis), -lim, lim))
+            centre = centre + along * axis
+    return centre, radius
+
+
+def feature_regions(points: np.ndarray, size: int) -> np.ndarray:
+    """(68, 2) frame landmarks -> (N, N) bool: the eyes and lips, where the landmark curves
+    replace the FDoG lines (grown by ~1 % of the face width)."""
+    w = lm.face_width(points)
+    replaced = np.zeros((size, size), np.uint8)
+    for idx in (lm.EYE_R, lm.EYE_L):
+        upper, lower = _eye_curves(points, idx)
+        cv2.fillPoly(replaced, [np.round(np.vstack([upper, lower[1:]])).astype(np.int32)], 1)
+    outer = catmull_rom(points[lm.LIPS_OUTER], closed=True)
+    cv2.fillPoly(replaced, [np.round(outer).astype(np.int32)], 1)
+    grow = max(1, int(round(0.012 * w)))
+    return cv2.dilate(replaced, np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)) > 0
+
+
+def feature_layer(gray: np.ndarray, points: np.ndarray, fdog_lines: np.ndarray,
+                  config: PortraitConfig = PortraitConfig()) -> np.ndarray:
+    """Frame grey (N, N) uint8, (68, 2) frame landmarks and the FDoG lines that will be
+    drawn -> (N, N) bool: the feature curves (see the module docstring, step 5)."""
+    size = gray.shape[0]
+    w = lm.face_width(points)
+    canvas = np.zeros((size, size), np.uint8)
+    smooth = cv2.GaussianBlur(gray, (0, 0), 1.0)
+    for idx in (lm.EYE_R, lm.EYE_L):
+        upper, lower = _eye_curves(points, idx)
+        _poly(canvas, upper)
+        _poly(canvas, lower)
+        centre, radius = _iris(smooth, points, idx, config.iris_frac)
+        eye = np.zeros((size, size), np.uint8)
+        cv2.fillPoly(eye, [np.round(np.vstack([upper, lower[1:]])).astype(np.int32)], 1)
+        ring = np.zeros((size, size), np.uint8)
+        cv2.circle(ring, tuple(int(v) for v in np.round(centre)), int(round(radius)), 255, 1)
+        canvas |= ring & (eye * 255)
+        cv2.circle(canvas, tuple(int(v) for v in np.round(centre)),
+                   max(1, int(round(0.4 * radius))), 255, 1)
+    _poly(canvas, catmull_rom(points[lm.LIPS_OUTER], closed=True), closed=True)
+    inner = points[lm.LIPS_INNER]
+    _poly(canvas, catmull_rom(inner[[0, 1, 2, 3, 4]]))
+    gap = np.mean(np.linalg.norm(inner[[1, 2, 3]] - inner[[7, 6, 5]], axis=1))
+    if gap > 0.03 * w:
+        _poly(canvas, catmull_rom(inner[[4, 5, 6, 7, 0]]))
+    _poly(canvas, catmull_rom(points[lm.NOSTRILS]))
+    # brows and jaw: the photo's own lines where it has them (a dark brow is a band FDoG
+    # draws well), the landmark curve wherever no line runs near it
+    near = cv2.distanceTransform((~fdog_lines).astype(np.uint8), cv2.DIST_L2, 3)
+    for idx, radius in ((lm.BROW_R, 0.035), (lm.BROW_L, 0.035), (lm.JAW[1:-1], 0.04)):
+        curve = np.zeros((size, size), np.uint8)
+        _poly(curve, catmull_rom(points[idx]))
+        canvas |= np.where((curve > 0) & (near > radius * w), 255, 0).astype(np.uint8)
+    return canvas > 0
+
+
+# -- tone ----------------------------------------------------------------------------------------
+def hatch_layer(gray: np.ndarray, region_of_interest: np.ndarray, skin_grey: float,
+                config: PortraitConfig, keep_out: np.ndarray) -> np.ndarray:
+    """Hatching of the dark regions of the subject -> (N, N) bool hatch lines.
+
+    One direction (45 deg) for all levels: level k (darker) adds the lines halfway between
+    those of level k - 1, so the line density doubles with each level and the lines never
+    cross (crossing lines would merge into a mesh when the planner traces them).
+    """
+    size = gray.shape[0]
+    smooth = cv2.GaussianBlur(gray, (0, 0), 2.0).astype(float)
+    out = np.zeros((size, size), np.uint8)
+    levels = len(config.hatch_levels)
+    fine = config.hatch_spacing_px / 2 ** (levels - 1)
+    r = max(1, int(round(config.hatch_spacing_px / 2)))
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    regions = []
+    for level in config.hatch_levels:
+        region = (smooth < level * skin_grey) & region_of_interest & ~keep_out
+        region = cv2.morphologyEx(region.astype(np.uint8), cv2.MORPH_OPEN, kernel) > 0
+        regions.append(region)
+    angle = np.pi / 4
+    d = np.array([np.cos(angle), np.sin(angle)])           # along the hatch lines
+    n = np.array([-d[1], d[0]])                            # across them
+    half = size * 0.75
+    t = np.arange(-half, half, 0.5)
+    centre = np.array([size / 2.0, size / 2.0])
+    prev_end = None
+    for j, off in enumerate(np.arange(-half, half, fine)):
+        level = next(k for k in range(levels) if j % 2 ** (levels - 1 - k) == 0)
+        region = regions[level]
+        line = centre + off * n + t[:, None] * d
+        if j % 2:
+            line = line[::-1]
+        xi, yi = np.round(line[:, 0]).astype(int), np.round(line[:, 1]).astype(int)
+        ok = (xi >= 0) & (xi < size) & (yi >= 0) & (yi < size)
+        inside = np.zeros(len(line), bool)
+        inside[ok] = region[yi[ok], xi[ok]]
+        if not inside.any():
+            continue
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], inside.view(np.int8), [0]])))
+        for a, b in zip(edges[::2], edges[1::2]):
+            if (b - a) * 0.5 < config.hatch_min_px:
+                continue
+            p, q = line[a], line[b - 1]
+            cv2.line(out, _pt(p), _pt(q), 255, 1)
+            prev_end = q
+    del prev_end
+    return out > 0
+
+
+def _inside_segment(region, a, b) -> bool:
+    s = np.linspace(0, 1, 8)[:, None]
+    pts = np.round(a + s * (b - a)).astype(int)
+    size = region.shape[0]
+    pts = np.clip(pts, 0, size - 1)
+    return bool(region[pts[:, 1], pts[:, 0]].all())
+
+
+def _pt(p):
+    return (int(round(p[0])), int(round(p[1])))
+
+
+# -- the whole portrait ------------------------------------------------------------------------
+def _drop_small(mask: np.ndarray, min_px: int) -> np.ndarray:
+    if min_px <= 1 or not mask.any():
+        return mask
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), 8)
+    keep = stats[:, cv2.CC_STAT_AREA] >= min_px
+    keep[0] = False
+    return keep[labels]
+
+
+def _fit_budget(mask: np.ndarray, config: PortraitConfig) -> np.ndarray:
+    """Keep the longest 8-connected pieces of a line mask within the time budget."""
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), 8)
+    if count <= 1:
+        return mask
+    mm_per_px = config.sheet_mm / mask.shape[0]
+    # a piece's pen path is about its pixel count (a thinned band: ~1/3 of its pixels)
+    area = stats[1:, cv2.CC_STAT_AREA].astype(float)
+    length_mm = area / 3.0 * mm_per_px
+    cost = config.piece_cost_s + length_mm / config.pen_speed_mm_s
+    order = np.argsort(-area, kind='stable')
+    keep_n = int(np.searchsorted(np.cumsum(cost[order]), config.line_budget_s, side='right'))
+    keep = np.zeros(count, bool)
+    keep[1 + order[:keep_n]] = True
+    return keep[labels]
+
+
+def make(image: np.ndarray, box, config: PortraitConfig = PortraitConfig(),
+         points: np.ndarray | None = None) -> Portrait:
+    """uint8 photo (grey, BGR or BGRA) and a face box (x, y, w, h) -> Portrait.
+
+    `points`: the face's (68, 2) landmarks in photo pixels if known (else located here).
+    """
+    image = np.asarray(image)
+    timings = {}
+    t0 = time.perf_counter()
+    gray_photo = _face.to_gray(image)
+    if points is None:
+        points = lm.locate(gray_photo, box)
+    t1 = time.perf_counter()
+    timings['landmarks_s'] = t1 - t0
+    frame = frame_of(points, config)
+    size = config.size_px
+    colour = image if image.ndim == 3 else cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    if colour.shape[2] == 4:
+        colour = cv2.cvtColor(colour, cv2.COLOR_BGRA2BGR)
+    crop, inside = crop_frame(colour, frame, size)
+    scale = size / frame[2]
+    pts = (points - np.array(frame[:2])) * scale
+    gray = cv2.cvtColor(crop, cv2.COLOR_BGR2GRAY)
+    t2 = time.perf_counter()
+    timings['frame_s'] = t2 - t1
+    subject = subject_mask(crop, inside, pts, config)
+    t3 = time.perf_counter()
+    timings['subject_s'] = t3 - t2
+    norm = cv2.createCLAHE(clipLimit=2.0, tileGridSize=(4, 4)).apply(gray)
+    fcfg = fdog.FdogConfig(sigma_c_px=config.fdog_sigma_c_px, sigma_m_px=config.fdog_sigma_m_px,
+                           tau=config.fdog_tau)
+    found = fdog.lines(norm.astype(np.float32) / 255.0, fcfg)
+    rim = cv2.dilate(subject.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    found &= rim
+    t4 = time.perf_counter()
+    timings['fdog_s'] = t4 - t3
+    replaced = feature_regions(pts, size)
+    found &= ~replaced
+    found = _drop_small(found, config.min_line_px)
+    found = _fit_budget(found, config)
+    features = feature_layer(gray, pts, found, config)
+    layers = {'fdog': found, 'features': features}
+    art = found | features
+    if config.style == 'sketch':
+        hull = np.zeros((size, size), np.uint8)
+        cv2.fillConvexPoly(hull, np.round(cv2.convexHull(pts.astype(np.float32))).astype(
+            np.int32).reshape(-1, 2), 1)
+        skin = float(np.median(cv2.GaussianBlur(norm, (0, 0), 2.0)[hull > 0]))
+        keep_out = cv2.dilate(replaced.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+        hatching = hatch_layer(norm, subject & ~cv2.dilate(
+            art.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool), skin, config,
+            keep_out)
+        layers['hatching'] = hatching
+        art = art | hatching
+    timings['lines_s'] = time.perf_counter() - t4
+    timings['total_s'] = time.perf_counter() - t0
+    line_art = np.where(art, 255, 0).astype(np.uint8)
+    return Portrait(line_art, subject, pts, frame, layers, timings)

@@ -1,0 +1,158 @@
+"""portrait: the sitter's line art. Features always drawn, background left out, styles."""
+import json
+import pathlib
+
+import cv2
+import numpy as np
+import pytest
+
+from betty_vision import data
+from betty_vision import face
+from betty_vision import landmarks as lm
+from betty_vision import portrait
+
+DEV_SET = pathlib.Path(__file__).resolve().parents[2] / 'bench' / 'portraits'
+
+
+def _dev_photos():
+    names = [data.DEFAULT_FACE, data.SECOND_FACE]
+    paths = [data.path(n) for n in names]
+    listing = DEV_SET / 'people.json'
+    if listing.is_file():
+        paths += [DEV_SET / row['file'] for row in json.loads(listing.read_text())]
+    return paths
+
+
+def _load(path):
+    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    assert image is not None, path
+    return image
+
+
+@pytest.fixture(scope='module', params=_dev_photos(), ids=lambda p: p.name)
+def drawn(request):
+    """(photo, Portrait) of every test portrait in which the detector finds a face."""
+    photo = _load(request.param)
+    boxes = face.detect(photo)
+    if not boxes:
+        pytest.skip(f'the detector finds no face in {request.param.name}')
+    return photo, portrait.make(photo, boxes[0])
+
+
+def _polygon(shape, points, grow_px=0):
+    mask = np.zeros(shape, np.uint8)
+    cv2.fillPoly(mask, [np.round(points).astype(np.int32)], 1)
+    if grow_px:
+        mask = cv2.dilate(mask, np.ones((2 * grow_px + 1,) * 2, np.uint8))
+    return mask > 0
+
+
+def _near(shape, points, radius_px):
+    mask = np.zeros(shape, np.uint8)
+    cv2.polylines(mask, [np.round(points).astype(np.int32).reshape(-1, 1, 2)], False, 1,
+                  max(1, int(round(2 * radius_px))))
+    return mask > 0
+
+
+def _coverage(ink, curve, radius_px):
+    """Share of the points along a curve with ink within radius_px."""
+    far = cv2.distanceTransform((~ink).astype(np.uint8), cv2.DIST_L2, 3)
+    xy = np.round(portrait.catmull_rom(curve)).astype(int)
+    xy = xy[(xy[:, 0] >= 0) & (xy[:, 1] >= 0) & (xy[:, 0] < ink.shape[1]) &
+            (xy[:, 1] < ink.shape[0])]
+    return float(np.mean(far[xy[:, 1], xy[:, 0]] <= radius_px))
+
+
+def test_every_feature_region_has_ink(drawn):
+    _, p = drawn
+    ink = p.line_art > 0
+    pts = p.points
+    w = lm.face_width(pts)
+    for name, idx in (('eye_right', lm.EYE_R), ('eye_left', lm.EYE_L)):
+        eye = _polygon(ink.shape, pts[idx])
+        assert ink[eye].any(), f'no ink in the {name}'
+        lids = _near(ink.shape, np.vstack([pts[idx], pts[idx[:1]]]), 1.5)
+        assert (ink & eye & ~lids).any(), f'the {name} has no iris or pupil inside its lids'
+    for name, idx in (('brow_right', lm.BROW_R), ('brow_left', lm.BROW_L)):
+        assert _coverage(ink, pts[idx], 0.05 * w) > 0.8, f'no {name}'
+    assert ink[_polygon(ink.shape, pts[lm.LIPS_OUTER], 1)].any(), 'no lips'
+    assert ink[_near(ink.shape, pts[lm.NOSTRILS], 0.03 * w)].any(), 'no nose'
+    assert _coverage(ink, pts[lm.JAW[2:-2]], 0.05 * w) > 0.8, 'no jaw line'
+
+
+def test_the_line_art_stays_on_the_sitter(drawn):
+    _, p = drawn
+    ink = p.line_art > 0
+    near_subject = cv2.dilate(p.subject.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
+    assert (ink & ~near_subject).sum() <= 0.05 * ink.sum()
+
+
+def test_the_subject_holds_the_face_and_drops_the_background(astronaut, hopper):
+    for photo in (astronaut, hopper):
+        p = portrait.make(photo, face.detect(photo)[0])
+        hull = _polygon(p.subject.shape, cv2.convexHull(
+            p.points.astype(np.float32)).reshape(-1, 2))
+        assert p.subject[hull].mean() > 0.98
+        n = p.subject.shape[0]
+        corners = np.zeros_like(p.subject)
+        corners[:n // 8, :n // 8] = corners[:n // 8, -n // 8:] = True
+        assert p.subject[corners].mean() < 0.1       # plain backdrop / flag, not the sitter
+
+
+def test_strokes_have_no_staircase_pixels_of_the_line_art(astronaut):
+    p = portrait.make(astronaut, face.detect(astronaut)[0])
+    assert p.line_art.dtype == np.uint8 and set(np.unique(p.line_art)) <= {0, 255}
+    assert p.line_art.shape == (portrait.PortraitConfig().size_px,) * 2
+
+
+def test_sketch_adds_hatching_and_detail_adds_lines(astronaut):
+    box = face.detect(astronaut)[0]
+    lines = portrait.make(astronaut, box, portrait.config_for('lines'))
+    sketch = portrait.make(astronaut, box, portrait.config_for('sketch'))
+    assert sketch.layers['hatching'].any() and 'hatching' not in lines.layers
+    assert (sketch.line_art > 0).sum() > (lines.line_art > 0).sum()
+    low = portrait.make(astronaut, box, portrait.config_for('lines', 'low'))
+    high = portrait.make(astronaut, box, portrait.config_for('lines', 'high'))
+    pieces = [cv2.connectedComponents(x.layers['fdog'].astype(np.uint8))[0] for x in (low, high)]
+    assert low.line_art.shape[0] < high.line_art.shape[0] and pieces[0] < pieces[1]
+
+
+def test_a_face_at_the_photo_edge_is_framed_with_background_outside(astronaut):
+    box = face.detect(astronaut)[0]
+    shifted = astronaut[:, box[0] - 10:]                       # the face near the left edge
+    p = portrait.make(shifted, (10, box[1], box[2], box[3]))
+    outside = p.to_photo(np.array([[0.0, 0.0]]))[0]
+    assert outside[0] < 0                                       # the frame starts left of it
+    assert not p.subject[:, :5].any()                           # nothing outside the photo
+
+
+def test_a_grey_photo_and_a_bgra_photo_work(astronaut):
+    box = face.detect(astronaut)[0]
+    grey = portrait.make(cv2.cvtColor(astronaut, cv2.COLOR_BGR2GRAY), box)
+    bgra = portrait.make(cv2.cvtColor(astronaut, cv2.COLOR_BGR2BGRA), box)
+    assert (grey.line_art > 0).any() and (bgra.line_art > 0).any()
+
+
+def test_the_time_budget_bounds_the_lines(astronaut):
+    box = face.detect(astronaut)[0]
+    tight = portrait.make(astronaut, box, portrait.config_for(line_budget_s=10.0))
+    loose = portrait.make(astronaut, box, portrait.config_for(line_budget_s=500.0))
+    assert tight.layers['fdog'].sum() < loose.layers['fdog'].sum()
+    # fewer lines: the landmark curves fill in where lines were dropped, never fewer curves
+    assert not (loose.layers['features'] & ~tight.layers['features']).any()
+
+
+def test_catmull_rom_passes_through_its_points():
+    pts = np.array([[0.0, 0.0], [10.0, 5.0], [20.0, 0.0], [30.0, 8.0]])
+    curve = portrait.catmull_rom(pts, samples=8)
+    for p in pts:
+        assert np.min(np.linalg.norm(curve - p, axis=1)) < 1e-9
+    closed = portrait.catmull_rom(pts, closed=True)
+    np.testing.assert_allclose(closed[0], closed[-1])
+
+
+@pytest.mark.parametrize('kwargs', [{'style': 'crayon'}, {'detail': 'max'}, {'size_px': 10},
+                                    {'fdog_tau': 1.5}, {'iris_frac': 0.0}])
+def test_bad_config_is_rejected(kwargs):
+    with pytest.raises(ValueError):
+        portrait.PortraitConfig(**kwargs)

@@ -40,6 +40,25 @@ def test_a_face_photo_is_drawn(drawn):
     report = json.loads((out / 'report.json').read_text())
     assert report['exit']['code'] == 0
     assert report['plan']['strokes'] > 10
+    assert report['style'] == 'lines' and report['detail'] == 'medium'
+    assert report['background_ink_fraction'] <= 0.05      # only the sitter is drawn
+    assert (out / 'subject.png').is_file()
+
+
+@pytest.mark.parametrize('style', ['sketch', 'dots'])
+def test_each_style_is_drawn(style, tmp_path):
+    result = betty_draw(vision_data.path(FACES[0]), '--style', style, '--detail', 'low',
+                        '--out', tmp_path)
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = json.loads((tmp_path / 'report.json').read_text())
+    assert report['style'] == style and report['exit']['code'] == 0
+    assert report['fidelity_vs_plan']['chamfer_mm'] <= 1.5
+    assert report['collisions'] == []
+    svg = (tmp_path / 'plan.svg').read_text()
+    if style == 'dots':       # the paper's pixel reduction: every stroke is one dot
+        assert report['plan']['strokes'] > 100 and report['plan']['pen_down_mm'] < 1.0
+    else:
+        assert report['plan']['pen_down_mm'] > 500 and '<path' in svg or '<polyline' in svg
 
 
 def test_the_drawing_matches_the_plan(drawn):

@@ -66,6 +66,7 @@ class PortraitConfig:
     # pieces go first until the estimate fits. Estimate per piece: a pen lift and travel
     # (`piece_cost_s`), plus its length at `pen_speed_mm_s` (corners included)
     line_budget_s: float = 48.0
+    hatch_budget_s: float = 30.0     # the same for the hatching of 'sketch' (longest first)
     piece_cost_s: float = 0.9
     pen_speed_mm_s: float = 35.0
     sheet_mm: float = 120.0          # side of the drawing area the art is mapped onto [mm]
@@ -107,7 +108,11 @@ def config_for(style: str = 'lines', detail: str = 'medium', **fields) -> Portra
     """The config of a style and detail level; `fields` override single values."""
     if detail not in DETAIL_PRESETS:
         raise ValueError(f'detail must be one of {DETAILS}, got {detail!r}')
-    return PortraitConfig(style=style, detail=detail, **{**DETAIL_PRESETS[detail], **fields})
+    preset = dict(DETAIL_PRESETS[detail])
+    if style == 'sketch':          # the tone shares the drawing time with the lines
+        preset['hatch_budget_s'] = 0.4 * preset['line_budget_s']
+        preset['line_budget_s'] *= 0.7
+    return PortraitConfig(style=style, detail=detail, **{**preset, **fields})
 
 
 @dataclasses.dataclass
@@ -343,8 +348,10 @@ def feature_layer(gray: np.ndarray, points: np.ndarray, fdog_lines: np.ndarray,
         ring = np.zeros((size, size), np.uint8)
         cv2.circle(ring, tuple(int(v) for v in np.round(centre)), int(round(radius)), 255, 1)
         canvas |= ring & (eye * 255)
-        cv2.circle(canvas, tuple(int(v) for v in np.round(centre)),
-                   max(1, int(round(0.4 * radius))), 255, 1)
+        # the pupil: a dark disc, drawn as rings 2 px apart (the pen fills it)
+        pupil = max(1, int(round(0.45 * radius)))
+        for r in range(pupil, 0, -2):
+            cv2.circle(canvas, tuple(int(v) for v in np.round(centre)), r, 255, 1)
     _poly(canvas, catmull_rom(points[lm.LIPS_OUTER], closed=True), closed=True)
     inner = points[lm.LIPS_INNER]
     _poly(canvas, catmull_rom(inner[[0, 1, 2, 3, 4]]))
@@ -435,18 +442,20 @@ def _drop_small(mask: np.ndarray, min_px: int) -> np.ndarray:
     return keep[labels]
 
 
-def _fit_budget(mask: np.ndarray, config: PortraitConfig) -> np.ndarray:
+def _fit_budget(mask: np.ndarray, config: PortraitConfig, budget_s: float | None = None,
+                thickness_px: float = 3.0) -> np.ndarray:
     """Keep the longest 8-connected pieces of a line mask within the time budget."""
     count, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), 8)
     if count <= 1:
         return mask
     mm_per_px = config.sheet_mm / mask.shape[0]
-    # a piece's pen path is about its pixel count (a thinned band: ~1/3 of its pixels)
+    # a piece's pen path: its pixel count (a thinned band: ~1/3 of it, a 1-px line: all)
     area = stats[1:, cv2.CC_STAT_AREA].astype(float)
-    length_mm = area / 3.0 * mm_per_px
+    length_mm = area / thickness_px * mm_per_px
     cost = config.piece_cost_s + length_mm / config.pen_speed_mm_s
     order = np.argsort(-area, kind='stable')
-    keep_n = int(np.searchsorted(np.cumsum(cost[order]), config.line_budget_s, side='right'))
+    budget_s = config.line_budget_s if budget_s is None else budget_s
+    keep_n = int(np.searchsorted(np.cumsum(cost[order]), budget_s, side='right'))
     keep = np.zeros(count, bool)
     keep[1 + order[:keep_n]] = True
     return keep[labels]
@@ -504,6 +513,7 @@ def make(image: np.ndarray, box, config: PortraitConfig = PortraitConfig(),
         hatching = hatch_layer(norm, subject & ~cv2.dilate(
             art.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool), skin, config,
             keep_out)
+        hatching = _fit_budget(hatching, config, config.hatch_budget_s, thickness_px=1.0)
         layers['hatching'] = hatching
         art = art | hatching
     timings['lines_s'] = time.perf_counter() - t4

@@ -79,3 +79,18 @@ def test_summary():
     s = metrics.summary(SQUARE + [np.array([[1.0, 1.0]])])
     assert s['strokes'] == 3 and s['dots'] == 1 and s['points'] == 6
     assert s['pen_down_mm'] == pytest.approx(30.0) and s['drawing_time_s'] > 0
+
+
+def test_background_ink_fraction_counts_ink_away_from_the_sitter():
+    from betty_description import default
+    from betty_vision import planner
+    mapping = planner.SheetMapping.fit(default().drawing_area, (100, 100))
+    subject = np.zeros((100, 100), bool)
+    subject[:, :50] = True                                  # the sitter: the left half
+    ink = np.zeros((480, 480), np.uint8)
+    ink[100:110, 40:440] = 255                              # a line across the sheet
+    share = metrics.background_ink_fraction(ink, subject, mapping, 4.0, tolerance_mm=0.0)
+    assert share == pytest.approx(0.5, abs=0.01)
+    tolerant = metrics.background_ink_fraction(ink, subject, mapping, 4.0, tolerance_mm=5.0)
+    assert tolerant == pytest.approx((200 - 20) / 400, abs=0.01)
+    assert metrics.background_ink_fraction(np.zeros_like(ink), subject, mapping) == 0.0

@@ -185,3 +185,44 @@ def test_bad_config_is_rejected(kwargs):
 def test_bad_edge_image_is_rejected(area):
     with pytest.raises(ValueError, match='2-D'):
         planner.plan(np.zeros((4, 4, 3)), area)
+
+
+def _staircase_share(strokes, step_mm=1.0):
+    """Share of the turns of a plan that zigzag: two turns of 20 deg or more in opposite
+    directions around a segment shorter than step_mm, the signature of a pixel chain."""
+    zigzags = turns = 0
+    for s in strokes:
+        if len(s) < 4:
+            continue
+        d = np.diff(s, axis=0)
+        length = np.linalg.norm(d, axis=1)
+        turn = (np.diff(np.arctan2(d[:, 1], d[:, 0])) + np.pi) % (2 * np.pi) - np.pi
+        sharp = np.abs(turn) > np.radians(20)
+        zigzags += int((sharp[:-1] & sharp[1:] & (np.sign(turn[:-1]) != np.sign(turn[1:]))
+                        & (length[1:-1] < step_mm)).sum())
+        turns += len(turn)
+    return zigzags / max(1, turns)
+
+
+def test_smoothing_removes_the_pixel_staircase(astronaut, area):
+    from betty_vision import portrait
+    art = portrait.make(astronaut, face.detect(astronaut)[0]).line_art
+    raw = planner.plan(art, area, planner.PlannerConfig(smooth_mm=0.0))
+    smooth = planner.plan(art, area)
+    assert _staircase_share(raw.strokes) > 0.1           # traced pixels: ~30 % of the turns
+    assert _staircase_share(smooth.strokes) < 0.02
+
+
+def test_smoothing_keeps_the_ends_and_the_shape():
+    rng = np.random.default_rng(3)
+    t = np.linspace(0, np.pi, 200)
+    curve = np.stack([30 * np.cos(t), 30 * np.sin(t)], axis=1)
+    stair = np.round(curve / 0.4) * 0.4 + rng.normal(0, 0.01, curve.shape)
+    out = planner.smooth(stair, 0.5)
+    np.testing.assert_allclose(out[[0, -1]], stair[[0, -1]])
+    radius = np.linalg.norm(out, axis=1)
+    assert np.abs(radius - 30).max() < 0.4
+    loop = np.vstack([curve, curve[::-1][1:]])[:-1]
+    loop = np.vstack([loop, loop[:1]])
+    closed = planner.smooth(loop, 0.5)
+    np.testing.assert_allclose(closed[0], closed[-1])

@@ -110,7 +110,9 @@ def test_sketch_adds_hatching_and_detail_adds_lines(astronaut):
     lines = portrait.make(astronaut, box, portrait.config_for('lines'))
     sketch = portrait.make(astronaut, box, portrait.config_for('sketch'))
     assert sketch.layers['hatching'].any() and 'hatching' not in lines.layers
-    assert (sketch.line_art > 0).sum() > (lines.line_art > 0).sum()
+    assert (sketch.line_art[sketch.layers['hatching']] > 0).all()
+    # lines and tone share the time budget: the sketch keeps fewer FDoG lines
+    assert sketch.layers['fdog'].sum() <= lines.layers['fdog'].sum()
     low = portrait.make(astronaut, box, portrait.config_for('lines', 'low'))
     high = portrait.make(astronaut, box, portrait.config_for('lines', 'high'))
     pieces = [cv2.connectedComponents(x.layers['fdog'].astype(np.uint8))[0] for x in (low, high)]

@@ -6,11 +6,12 @@ Pipeline (every number below is a field of `PortraitConfig`, set by `detail`):
    scale): `frame_side` x w wide, top `frame_top` x w above the brows, so hair, ears, neck
    and the shoulder line are in; out-of-photo parts count as background; resized to
    `size_px`;
-3. subject: GrabCut (OpenCV) on the frame, seeded from the landmarks: the face hull is
-   sure foreground, a head ellipse and a neck-and-shoulders shape are probable foreground,
-   the frame's top and side borders outside them and any part outside the photo sure
-   background; the result is kept to the component that holds the face, holes filled,
-   smoothed, and bounded by a generous envelope of head and shoulders;
+3. subject: GrabCut (OpenCV) on the frame, seeded from the landmarks: the face hull, a
+   band above the brows and a patch below the chin are sure foreground, a head ellipse
+   and a neck-and-shoulders shape probable foreground, the frame's top and side borders
+   outside them and any part outside the photo sure background; the result is kept to
+   the component that holds the face, holes filled, smoothed, and bounded by a generous
+   envelope of head and shoulders;
 4. lines: the flow-based DoG (`fdog`, Kang et al. 2007) of the contrast-normalised grey,
    kept inside the subject (plus a 2 px rim so that the silhouette line survives), pieces
    shorter than `min_line_px` dropped;
@@ -184,8 +185,12 @@ def _head_shapes(points: np.ndarray, size: int) -> dict:
     chest = np.array([[chin[0] - 0.18 * w, chin[1] + 0.12 * w], [chin[0] + 0.18 * w,
                       chin[1] + 0.12 * w], [chin[0] + 0.25 * w, chin[1] + 0.6 * w],
                       [chin[0] - 0.25 * w, chin[1] + 0.6 * w]])
+    # above the brows: the forehead and the hairline, skin or hair but the sitter's for sure
+    bx0, bx1 = points[17, 0], points[26, 0]
+    crown = np.array([[bx0, brow_y - 0.1 * w], [bx1, brow_y - 0.1 * w],
+                      [bx1 - 0.1 * w, brow_y - 0.42 * w], [bx0 + 0.1 * w, brow_y - 0.42 * w]])
     return {'hull': hull, 'head': head, 'neck': neck, 'shoulders': shoulders, 'chest': chest,
-            'w': w}
+            'crown': crown, 'w': w}
 
 
 def _fill(shape, size, draw) -> np.ndarray:
@@ -209,7 +214,9 @@ def subject_mask(crop_bgr: np.ndarray, inside: np.ndarray, points: np.ndarray,
     face_core = cv2.erode(hull.astype(np.uint8), np.ones((3, 3), np.uint8), iterations=2) > 0
     chest = _fill(None, g, lambda c: cv2.fillConvexPoly(
         c, np.round(s['chest']).astype(np.int32), 1))
-    face_core |= chest & small_inside
+    crown = _fill(None, g, lambda c: cv2.fillConvexPoly(
+        c, np.round(s['crown']).astype(np.int32), 1))
+    face_core |= (chest | crown) & small_inside
     head = _fill(None, g, lambda c: cv2.ellipse(c, s['head'], 1, -1))
     big_head = _fill(None, g, lambda c: cv2.ellipse(
         c, (hc, (1.3 * ha, 1.2 * hb), 0.0), 1, -1))

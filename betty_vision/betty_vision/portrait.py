@@ -13,15 +13,16 @@ Pipeline (every number below is a field of `PortraitConfig`, set by `detail`):
    the component that holds the face, holes filled, smoothed, and bounded by a generous
    envelope of head and shoulders;
 4. lines: the flow-based DoG (`fdog`, Kang et al. 2007) of the contrast-normalised grey,
-   kept inside the subject (plus a 2 px rim so that the silhouette line survives), pieces
-   shorter than `min_line_px` dropped;
-5. features from the landmarks, drawn as smooth curves (Catmull-Rom through the points):
-   each eye its upper and lower lid, an iris (radius `iris_frac` x eye width, clipped by the
-   lids, centred on the darkest part of the eye) and a pupil; each brow a tapered outline;
-   the lips their outer outline and the mouth line (both inner lines when the mouth is
-   open); the nostrils; the jaw from ear to ear where the FDoG found no line near it. FDoG
-   lines inside the eyes, brows and lips are replaced by these curves, so the features are
-   always there and never merge into loops;
+   kept inside the subject (plus a 2 px rim so that the silhouette line survives); pieces
+   shorter than `min_line_px` dropped, then the smallest pieces until the estimated drawing
+   time fits `line_budget_s`, pieces on the face ranking `face_priority` times their size;
+5. features from the landmarks, drawn as smooth curves (Catmull-Rom through the points),
+   listed in `features`: each eye an iris (radius `iris_frac` x eye width, clipped by the
+   lids, centred on the darkest part of the eye) and a pupil, and its lids wherever the
+   photo's own lash line and shading (FDoG) miss them; the lips their outer outline and the
+   mouth line (both inner lines when the mouth is open), replacing FDoG's lines there
+   (which merge into loops with the nose and chin); the nostrils; brows and jaw wherever
+   no FDoG line runs near the landmark curve. So the features are always there;
 6. tone (`style='sketch'` only): regions darker than `hatch_levels` fractions of the skin's
    median grey are hatched with parallel lines `hatch_spacing_px` apart, one direction per
    level (45 deg, then -45 deg: cross-hatching), each line's pieces joined into a zigzag
@@ -53,7 +54,8 @@ class PortraitConfig:
     size_px: int = 320               # side of the line art [px]
     frame_side: float = 1.7          # frame side / face width
     frame_top: float = 0.7           # frame top above the brows / face width
-    grabcut_px: int = 160            # GrabCut runs at this side [px]
+    grabcut_px: int = 192            # GrabCut runs at this side [px]
+    grabcut_context: float = 1.4     # ... on this multiple of the frame around it
     grabcut_iterations: int = 4
     fdog_tau: float = 0.5            # FDoG line threshold (lower: fewer lines)
     fdog_sigma_c_px: float = 1.0
@@ -70,7 +72,9 @@ class PortraitConfig:
     hatch_budget_s: float = 30.0     # the same for the hatching of 'sketch' (longest first)
     piece_cost_s: float = 0.9
     pen_speed_mm_s: float = 35.0
+    face_priority: float = 3.0       # lines on the face (landmark hull) rank this much higher
     sheet_mm: float = 120.0          # side of the drawing area the art is mapped onto [mm]
+    features: tuple = ('eyes', 'lips', 'nostrils', 'brows', 'jaw')   # drawn from landmarks
 
     def __post_init__(self):
         if self.style not in STYLES:
@@ -199,16 +203,20 @@ def _fill(shape, size, draw) -> np.ndarray:
     return canvas > 0
 
 
-def subject_mask(crop_bgr: np.ndarray, inside: np.ndarray, points: np.ndarray,
+def subject_mask(photo_bgr: np.ndarray, points: np.ndarray, frame: tuple, size: int,
                  config: PortraitConfig = PortraitConfig()) -> np.ndarray:
-    """(N, N, 3) frame, (N, N) inside-photo flags, (68, 2) frame landmarks -> (N, N) bool."""
-    size = crop_bgr.shape[0]
+    """BGR photo, (68, 2) photo landmarks, the portrait's frame -> (size, size) bool mask.
+
+    GrabCut runs on a context `grabcut_context` times the frame's side around it, so that
+    its background seeds at the borders lie beyond hair that reaches the frame's edge.
+    """
     g = config.grabcut_px
-    k = g / size
-    small = cv2.resize(crop_bgr, (g, g), interpolation=cv2.INTER_AREA)
-    small_inside = cv2.resize(inside.astype(np.uint8), (g, g),
-                              interpolation=cv2.INTER_NEAREST) > 0
-    s = _head_shapes(points * k, g)
+    x0, y0, side = frame
+    c = config.grabcut_context
+    context = (x0 - 0.5 * (c - 1) * side, y0 - 0.5 * (c - 1) * side, c * side)
+    small, small_inside = crop_frame(photo_bgr, context, g)
+    k = g / context[2]
+    s = _head_shapes((points - np.array(context[:2])) * k, g)
     (hc, (ha, hb), _) = s['head']
     hull = _fill(None, g, lambda c: cv2.fillConvexPoly(c, np.round(s['hull']).astype(np.int32), 1))
     face_core = cv2.erode(hull.astype(np.uint8), np.ones((3, 3), np.uint8), iterations=2) > 0
@@ -248,8 +256,14 @@ def subject_mask(crop_bgr: np.ndarray, inside: np.ndarray, points: np.ndarray,
     fg = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_CLOSE, kernel) > 0
     fg = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN, kernel) > 0
     fg = _fill_holes(fg | face_core)
-    big = cv2.resize(fg.astype(np.uint8) * 255, (size, size), interpolation=cv2.INTER_LINEAR)
-    return (big >= 128) & inside
+    # context pixels -> frame pixels: p_ctx = (p_frame * side / size + frame0 - ctx0) * k
+    a = side / size * k
+    m = np.array([[a, 0.0, (x0 - context[0]) * k],
+                  [0.0, a, (y0 - context[1]) * k]])
+    big = cv2.warpAffine(fg.astype(np.uint8) * 255, m, (size, size),
+                         flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                         borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    return big >= 128
 
 
 def _largest_with(mask: np.ndarray, seed: np.ndarray) -> np.ndarray:
@@ -323,16 +337,15 @@ def _iris(gray, points, idx, frac):
     return centre, radius
 
 
-def feature_regions(points: np.ndarray, size: int) -> np.ndarray:
-    """(68, 2) frame landmarks -> (N, N) bool: the eyes and lips, where the landmark curves
-    replace the FDoG lines (grown by ~1 % of the face width)."""
+def feature_regions(points: np.ndarray, size: int, features=('lips',)) -> np.ndarray:
+    """(68, 2) frame landmarks -> (N, N) bool: the lips, where the landmark curves replace
+    the FDoG lines (grown by ~1 % of the face width); FDoG's own mouth lines merge into
+    loops with the nose and chin shading."""
     w = lm.face_width(points)
     replaced = np.zeros((size, size), np.uint8)
-    for idx in (lm.EYE_R, lm.EYE_L):
-        upper, lower = _eye_curves(points, idx)
-        cv2.fillPoly(replaced, [np.round(np.vstack([upper, lower[1:]])).astype(np.int32)], 1)
-    outer = catmull_rom(points[lm.LIPS_OUTER], closed=True)
-    cv2.fillPoly(replaced, [np.round(outer).astype(np.int32)], 1)
+    if 'lips' in features:
+        outer = catmull_rom(points[lm.LIPS_OUTER], closed=True)
+        cv2.fillPoly(replaced, [np.round(outer).astype(np.int32)], 1)
     grow = max(1, int(round(0.012 * w)))
     return cv2.dilate(replaced, np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)) > 0
 
@@ -345,10 +358,16 @@ def feature_layer(gray: np.ndarray, points: np.ndarray, fdog_lines: np.ndarray,
     w = lm.face_width(points)
     canvas = np.zeros((size, size), np.uint8)
     smooth = cv2.GaussianBlur(gray, (0, 0), 1.0)
-    for idx in (lm.EYE_R, lm.EYE_L):
+    want = set(config.features)
+    near = cv2.distanceTransform((~fdog_lines).astype(np.uint8), cv2.DIST_L2, 3)
+    far_from_lines = np.where(near > 0.02 * w, 255, 0).astype(np.uint8)
+    for idx in (lm.EYE_R, lm.EYE_L) if 'eyes' in want else ():
+        # the photo's own lash line and shading where FDoG found them, the lids where not
         upper, lower = _eye_curves(points, idx)
-        _poly(canvas, upper)
-        _poly(canvas, lower)
+        lids = np.zeros((size, size), np.uint8)
+        _poly(lids, upper)
+        _poly(lids, lower)
+        canvas |= lids & far_from_lines
         centre, radius = _iris(smooth, points, idx, config.iris_frac)
         eye = np.zeros((size, size), np.uint8)
         cv2.fillPoly(eye, [np.round(np.vstack([upper, lower[1:]])).astype(np.int32)], 1)
@@ -359,17 +378,19 @@ def feature_layer(gray: np.ndarray, points: np.ndarray, fdog_lines: np.ndarray,
         pupil = max(1, int(round(0.45 * radius)))
         for r in range(pupil, 0, -2):
             cv2.circle(canvas, tuple(int(v) for v in np.round(centre)), r, 255, 1)
-    _poly(canvas, catmull_rom(points[lm.LIPS_OUTER], closed=True), closed=True)
-    inner = points[lm.LIPS_INNER]
-    _poly(canvas, catmull_rom(inner[[0, 1, 2, 3, 4]]))
-    gap = np.mean(np.linalg.norm(inner[[1, 2, 3]] - inner[[7, 6, 5]], axis=1))
-    if gap > 0.03 * w:
-        _poly(canvas, catmull_rom(inner[[4, 5, 6, 7, 0]]))
-    _poly(canvas, catmull_rom(points[lm.NOSTRILS]))
+    if 'lips' in want:
+        _poly(canvas, catmull_rom(points[lm.LIPS_OUTER], closed=True), closed=True)
+        inner = points[lm.LIPS_INNER]
+        _poly(canvas, catmull_rom(inner[[0, 1, 2, 3, 4]]))
+        gap = np.mean(np.linalg.norm(inner[[1, 2, 3]] - inner[[7, 6, 5]], axis=1))
+        if gap > 0.03 * w:
+            _poly(canvas, catmull_rom(inner[[4, 5, 6, 7, 0]]))
+    if 'nostrils' in want:
+        _poly(canvas, catmull_rom(points[lm.NOSTRILS]))
     # brows and jaw: the photo's own lines where it has them (a dark brow is a band FDoG
     # draws well), the landmark curve wherever no line runs near it
-    near = cv2.distanceTransform((~fdog_lines).astype(np.uint8), cv2.DIST_L2, 3)
-    for idx, radius in ((lm.BROW_R, 0.035), (lm.BROW_L, 0.035), (lm.JAW[1:-1], 0.04)):
+    fills = {'brows': ((lm.BROW_R, 0.035), (lm.BROW_L, 0.035)), 'jaw': ((lm.JAW[1:-1], 0.04),)}
+    for idx, radius in (item for name in fills if name in want for item in fills[name]):
         curve = np.zeros((size, size), np.uint8)
         _poly(curve, catmull_rom(points[idx]))
         canvas |= np.where((curve > 0) & (near > radius * w), 255, 0).astype(np.uint8)
@@ -450,8 +471,9 @@ def _drop_small(mask: np.ndarray, min_px: int) -> np.ndarray:
 
 
 def _fit_budget(mask: np.ndarray, config: PortraitConfig, budget_s: float | None = None,
-                thickness_px: float = 3.0) -> np.ndarray:
-    """Keep the longest 8-connected pieces of a line mask within the time budget."""
+                thickness_px: float = 3.0, face: np.ndarray | None = None) -> np.ndarray:
+    """Keep the longest 8-connected pieces of a line mask within the time budget; pieces on
+    the `face` mask (if given) count `face_priority` times their length in the ranking."""
     count, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), 8)
     if count <= 1:
         return mask
@@ -460,7 +482,11 @@ def _fit_budget(mask: np.ndarray, config: PortraitConfig, budget_s: float | None
     area = stats[1:, cv2.CC_STAT_AREA].astype(float)
     length_mm = area / thickness_px * mm_per_px
     cost = config.piece_cost_s + length_mm / config.pen_speed_mm_s
-    order = np.argsort(-area, kind='stable')
+    score = area.copy()
+    if face is not None:
+        on_face = np.bincount(labels[face].ravel(), minlength=count)[1:] > 0
+        score[on_face] *= config.face_priority
+    order = np.argsort(-score, kind='stable')
     budget_s = config.line_budget_s if budget_s is None else budget_s
     keep_n = int(np.searchsorted(np.cumsum(cost[order]), budget_s, side='right'))
     keep = np.zeros(count, bool)
@@ -493,7 +519,7 @@ def make(image: np.ndarray, box, config: PortraitConfig = PortraitConfig(),
     gray = cv2.cvtColor(crop, cv2.COLOR_BGR2GRAY)
     t2 = time.perf_counter()
     timings['frame_s'] = t2 - t1
-    subject = subject_mask(crop, inside, pts, config)
+    subject = subject_mask(colour, points, frame, size, config) & inside
     t3 = time.perf_counter()
     timings['subject_s'] = t3 - t2
     norm = cv2.createCLAHE(clipLimit=2.0, tileGridSize=(4, 4)).apply(gray)
@@ -504,10 +530,13 @@ def make(image: np.ndarray, box, config: PortraitConfig = PortraitConfig(),
     found &= rim
     t4 = time.perf_counter()
     timings['fdog_s'] = t4 - t3
-    replaced = feature_regions(pts, size)
+    replaced = feature_regions(pts, size, config.features)
     found &= ~replaced
     found = _drop_small(found, config.min_line_px)
-    found = _fit_budget(found, config)
+    face_area = np.zeros((size, size), np.uint8)
+    cv2.fillConvexPoly(face_area, np.round(cv2.convexHull(pts.astype(np.float32))).astype(
+        np.int32).reshape(-1, 2), 1)
+    found = _fit_budget(found, config, face=face_area > 0)
     features = feature_layer(gray, pts, found, config)
     layers = {'fdog': found, 'features': features}
     art = found | features

@@ -102,13 +102,29 @@ def measure(plan, pts_art, photo_desc, model):
                           'distance': likeness.distance(desc, photo_desc)}
 
 
+def dlib_confirms(photo, box) -> bool:
+    """Does dlib's HOG face detector (independent of the Haar cascade) see a face centred
+    in `box`? A box without one is a false detection: its row measures no face."""
+    import dlib
+    scale = min(1.0, 1000.0 / max(photo.shape[:2]))
+    small = cv2.resize(photo, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    x, y, w, h = box
+    for r in dlib.get_frontal_face_detector()(np.ascontiguousarray(small[:, :, ::-1]), 1):
+        cx, cy = 0.5 * (r.left() + r.right()) / scale, 0.5 * (r.top() + r.bottom()) / scale
+        if x <= cx <= x + w and y <= cy <= y + h:
+            return True
+    return False
+
+
 def run_photo(path, person, faces, args, model):
     """-> (row, descriptors {pipeline: drawing descriptor, 'photo': ...}, picture panels)."""
     photo = read(path)
     boxes = face.detect(photo)
     row = {'file': path.name, 'person': person, 'faces': faces, 'size_px': photo.shape[1::-1],
            'boxes': boxes, 'status': 'ok' if boxes else 'no face found', 'pipelines': {}}
-    if not boxes:
+    if boxes and not dlib_confirms(photo, boxes[0]):
+        row['status'] = f'false face: no face in the detected box {boxes[0]}'
+    if row['status'] != 'ok':
         return row, {}, None
     box, area, descs, panels = boxes[0], model.drawing_area, {}, None
     for style in args.styles:
@@ -227,9 +243,11 @@ def main():
                   f'{"-" if ink is None else f"{ink:.3f}":>7s} {m["distance"]:6.3f} '
                   f'{m["rank"]:4d}')
     summary = {name: summarise(rows, name) for name in pipelines}
-    counts = {s: sum(r['status'].startswith(s) for r in rows) for s in ('ok', 'no face', 'error')}
+    counts = {s: sum(r['status'].startswith(s) for r in rows)
+              for s in ('ok', 'no face', 'false face', 'error')}
     print(f'\n{len(rows)} photos: {counts["ok"]} with a face, {counts["no face"]} no face found, '
-          f'{counts["error"]} errors; gallery of {len(gallery)} persons')
+          f'{counts["false face"]} false faces, {counts["error"]} errors; gallery of '
+          f'{len(gallery)} persons')
     print(f'{"summary":24s} ' + ' '.join(f'{p:>8s}' for p in pipelines) + '   target')
     for key, label, target in (
             ('distance_mean', 'mean distance', ''),

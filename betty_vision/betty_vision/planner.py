@@ -49,7 +49,7 @@ class PlannerConfig:
     simplify_tol_mm: float = 0.2      # Douglas-Peucker tolerance [mm]
     smooth_mm: float = 0.5            # Gaussian smoothing of traced strokes along the arc [mm]
     min_stroke_mm: float = 1.5        # shorter strokes are dropped [mm]
-    merge_tol_mm: float = 0.75        # strokes whose ends are this close are joined [mm]
+    merge_tol_mm: float = 1.2         # strokes whose ends are this close are joined [mm]
     keep_aspect: bool = True          # one scale for both image axes, centred
     two_opt_passes: int = 30          # upper bound on 2-opt passes and local-search rounds
     start_mm: tuple = (0.0, 0.0)      # pen position before the first stroke, sheet mm

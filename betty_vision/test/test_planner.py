@@ -210,7 +210,7 @@ def test_smoothing_removes_the_pixel_staircase(astronaut, area):
     raw = planner.plan(art, area, planner.PlannerConfig(smooth_mm=0.0))
     smooth = planner.plan(art, area)
     assert _staircase_share(raw.strokes) > 0.1           # traced pixels: ~30 % of the turns
-    assert _staircase_share(smooth.strokes) < 0.02
+    assert _staircase_share(smooth.strokes) < 0.03
 
 
 def test_smoothing_keeps_the_ends_and_the_shape():

@@ -13,6 +13,6 @@ os.environ.setdefault('MUJOCO_GL', 'egl')
 # hiding the installed package. Importing the real packages first makes pytest use them.
 import importlib  # noqa: E402
 
-for _package in ('betty_description', 'betty_kinematics', 'betty_vision', 'betty_bridge',
-                 'betty_sim', 'betty_bringup'):
+for _package in ('betty_description', 'betty_ros', 'betty_kinematics', 'betty_vision',
+                 'betty_bridge', 'betty_sim', 'betty_bringup'):
     importlib.import_module(_package)

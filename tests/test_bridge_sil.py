@@ -31,6 +31,7 @@ from betty_bridge import protocol
 from betty_bridge import units
 from betty_bringup import graph
 from betty_description import default
+from betty_ros import testing
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import simavr_harness  # noqa: E402
@@ -146,12 +147,7 @@ class Probe:
         self.ex.add_node(self.node)
 
     def spin_until(self, cond, timeout_s):
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if cond():
-                return True
-            self.ex.spin_once(timeout_sec=0.05)
-        return cond()
+        return testing.spin_until(self.ex, cond, timeout_s, step_s=0.05)
 
     def status(self, name):
         for arr in reversed(self.diags):

@@ -31,9 +31,9 @@ def install(tmp_path_factory):
     return base / 'install'
 
 
-def test_all_six_packages_are_ament_python():
+def test_all_seven_packages_are_ament_python():
     assert PACKAGES == ['betty_bridge', 'betty_bringup', 'betty_description',
-                        'betty_kinematics', 'betty_sim', 'betty_vision']
+                        'betty_kinematics', 'betty_ros', 'betty_sim', 'betty_vision']
     for package in PACKAGES:
         xml = (REPO / package / 'package.xml').read_text()
         assert '<package format="3">' in xml

@@ -10,12 +10,8 @@ import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from diagnostic_msgs.msg import DiagnosticStatus
-from diagnostic_msgs.msg import KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
@@ -26,6 +22,8 @@ from betty_bridge import link
 from betty_bridge import protocol
 from betty_bridge import trajectory
 from betty_description import default
+from betty_ros import diagnostics
+from betty_ros import node_main
 
 HARDWARE_ID = 'betty_cm2plus'
 MAX_RATE_HZ = 1000.0
@@ -227,14 +225,10 @@ class BridgeNode(Node):
                  'garbage_bytes': lk.decoder.garbage_bytes, 'last_error': lk.last_error}
         with self._lock:
             statuses = self.core.diagnostics(now, stats)
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        for s in statuses:
-            arr.status.append(DiagnosticStatus(
-                level=bytes([s['level']]), name=s['name'], message=s['message'],
-                hardware_id=HARDWARE_ID,
-                values=[KeyValue(key=k, value=core.fmt_value(v)) for k, v in s['values'].items()]))
-        self.diag_pub.publish(arr)
+        self.diag_pub.publish(diagnostics.array(
+            self.get_clock().now().to_msg(),
+            [diagnostics.status(s['name'], s['level'], s['message'], s['values'], HARDWARE_ID)
+             for s in statuses]))
 
     def destroy_node(self):
         self.link.stop()
@@ -269,19 +263,8 @@ GIL_SWITCH_INTERVAL_S = 0.0005
 
 
 def main(args=None):
-    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
-    # rclpy.init() of this rclpy returns no context manager: init and try_shutdown by hand
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = BridgeNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    node_main.run(BridgeNode, args,
+                  before_init=lambda: sys.setswitchinterval(GIL_SWITCH_INTERVAL_S))
 
 
 if __name__ == '__main__':

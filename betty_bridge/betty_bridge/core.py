@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import collections
 import dataclasses
-import math
 from typing import Optional
 
 import numpy as np
@@ -474,12 +473,3 @@ class BridgeCore:
                                'state': prog['state'],
                                'trajectories': self.trajectories_accepted}})
         return out
-
-
-def fmt_value(value) -> str:
-    """A diagnostic value as the KeyValue string (bools lower case, floats plain)."""
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, float) and not math.isfinite(value):
-        return ''
-    return str(value)

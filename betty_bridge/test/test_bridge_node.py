@@ -3,7 +3,6 @@
 The real firmware in simavr is the subject of tests/test_bridge_sil.py; here the node's ROS
 side: topics, parameters, rejection of bad input, diagnostics, link loss.
 """
-import time
 
 from betty_bridge.bridge_node import BridgeNode
 from builtin_interfaces.msg import Duration
@@ -19,6 +18,7 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 
 from betty_bridge import units
 from betty_description import default
+from betty_ros import testing
 
 M = default()
 
@@ -51,12 +51,7 @@ class Rig:
         self.ex.add_node(self.probe)
 
     def spin_until(self, cond, timeout_s=5.0):
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if cond():
-                return True
-            self.ex.spin_once(timeout_sec=0.02)
-        return cond()
+        return testing.spin_until(self.ex, cond, timeout_s, step_s=0.02)
 
     def status(self, name):
         for arr in reversed(self.diags):

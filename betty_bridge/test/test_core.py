@@ -191,7 +191,7 @@ def test_trajectory_diagnostic_keys_match_the_twin():
     c = ready_core()
     traj = {d['name']: d for d in c.diagnostics(0.0)}['bridge/trajectory']
     assert {'progress', 'done', 'eta_s'} <= set(traj['values'])
-    assert core.fmt_value(traj['values']['done']) == 'false'
+    assert traj['values']['done'] is False
 
 
 def test_empty_trajectory_stops_the_motion():

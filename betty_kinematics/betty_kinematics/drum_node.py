@@ -31,7 +31,10 @@ from trajectory_msgs.msg import JointTrajectory
 from betty_description import default
 from betty_kinematics import drum_pattern
 from betty_kinematics import drum_planner
-from betty_kinematics import spin
+from betty_ros import diagnostics
+from betty_ros import messages
+from betty_ros import node_main
+from betty_ros import parameters
 
 STATUS_NAME = 'drum_node: pattern'
 HARDWARE_ID = 'betty_arms'
@@ -140,7 +143,7 @@ class DrumNode(Node):
             error = check_parameter(name, self.get_parameter(name).value)
             if error:
                 raise ValueError(error)
-        self.add_on_set_parameters_callback(spin.parameter_guard(check_parameter))
+        self.add_on_set_parameters_callback(parameters.parameter_guard(check_parameter))
 
         self.model = default()
         self.kit = self.model.drum_kit()
@@ -168,7 +171,7 @@ class DrumNode(Node):
 
     # -- callbacks ---------------------------------------------------------------------------
     def _on_joint_states(self, msg: JointState):
-        q = spin.joint_positions(msg, self.joint_names)
+        q = messages.joint_positions(msg, self.joint_names)
         if q is not None:
             self._q_now = q
 
@@ -205,15 +208,15 @@ class DrumNode(Node):
         self._diagnose(DiagnosticStatus.ERROR, text, values)
 
     def _diagnose(self, level, message, values):
-        self.diag_pub.publish(spin.diagnostic_array(self, level, STATUS_NAME, HARDWARE_ID,
+        self.diag_pub.publish(diagnostics.node_array(self, level, STATUS_NAME, HARDWARE_ID,
                                                     message, values))
 
     def _to_msg(self, plan) -> JointTrajectory:
-        return spin.trajectory_msg(plan.joint_names, plan.t_s, plan.q_rad)
+        return messages.trajectory_msg(plan.joint_names, plan.t_s, plan.q_rad)
 
 
 def main(args=None):
-    spin.run(DrumNode, args)
+    node_main.run(DrumNode, args)
 
 
 if __name__ == '__main__':

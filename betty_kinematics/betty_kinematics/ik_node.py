@@ -24,8 +24,11 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from betty_description import default
-from betty_kinematics import spin
 from betty_kinematics import trajectory
+from betty_ros import diagnostics
+from betty_ros import messages
+from betty_ros import node_main
+from betty_ros import parameters
 
 ARM = 'right'
 STATUS_NAME = 'ik_node: drawing path'
@@ -72,7 +75,7 @@ class IkNode(Node):
             error = check_parameter(name, self.get_parameter(name).value)
             if error:
                 raise ValueError(error)
-        self.add_on_set_parameters_callback(spin.parameter_guard(check_parameter))
+        self.add_on_set_parameters_callback(parameters.parameter_guard(check_parameter))
 
         self.model = default()
         self.joint_names = self.model.arm_joint_names(ARM)
@@ -95,7 +98,7 @@ class IkNode(Node):
 
     # -- callbacks ---------------------------------------------------------------------------
     def _on_joint_states(self, msg: JointState):
-        q = spin.joint_positions(msg, self.joint_names)
+        q = messages.joint_positions(msg, self.joint_names)
         if q is not None:
             self._q_now = q
 
@@ -141,15 +144,15 @@ class IkNode(Node):
             'reason': reason})
 
     def _diagnose(self, level, message, values):
-        self.diag_pub.publish(spin.diagnostic_array(self, level, STATUS_NAME, HARDWARE_ID,
+        self.diag_pub.publish(diagnostics.node_array(self, level, STATUS_NAME, HARDWARE_ID,
                                                     message, values))
 
     def _to_msg(self, traj) -> JointTrajectory:
-        return spin.trajectory_msg(self.joint_names, traj.t_s, traj.q_rad, traj.qd_rad_s)
+        return messages.trajectory_msg(self.joint_names, traj.t_s, traj.q_rad, traj.qd_rad_s)
 
 
 def main(args=None):
-    spin.run(IkNode, args)
+    node_main.run(IkNode, args)
 
 
 if __name__ == '__main__':

@@ -25,6 +25,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from betty_description import default
 import betty_kinematics as bk
+from betty_ros import testing
 
 M = default()
 PATTERNS = pathlib.Path(__file__).resolve().parent.parent / 'patterns'
@@ -59,12 +60,7 @@ class Rig:
         assert self.spin_until(lambda: self.pub.get_subscription_count() > 0)
 
     def spin_until(self, cond, timeout_s=10.0):
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if cond():
-                return True
-            self.ex.spin_once(timeout_sec=0.02)
-        return cond()
+        return testing.spin_until(self.ex, cond, timeout_s, step_s=0.02)
 
     def of(self, kind):
         return [m for k, m in self.events if k == kind]

@@ -23,6 +23,7 @@ from trajectory_msgs.msg import JointTrajectory
 from betty_description import default
 import betty_kinematics as bk
 from betty_kinematics import workspace
+from betty_ros import testing
 
 M = default()
 LIFT = M.board.pen_lift_m
@@ -55,17 +56,10 @@ class Rig:
         assert self.spin_until(lambda: self.path_pub.get_subscription_count() > 0)
 
     def spin_until(self, cond, timeout_s=5.0):
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if cond():
-                return True
-            self.ex.spin_once(timeout_sec=0.02)
-        return cond()
+        return testing.spin_until(self.ex, cond, timeout_s, step_s=0.02)
 
     def spin_for(self, duration_s):
-        deadline = time.monotonic() + duration_s
-        while time.monotonic() < deadline:
-            self.ex.spin_once(timeout_sec=0.02)
+        self.spin_until(lambda: False, duration_s)
 
     def statuses(self):
         return [s for arr in self.diags for s in arr.status if s.name == STATUS_NAME]

@@ -21,17 +21,12 @@ import dataclasses
 import json
 import math
 import pathlib
-import signal
 import time
 
 import cv2
 from diagnostic_msgs.msg import DiagnosticArray
-from diagnostic_msgs.msg import DiagnosticStatus
-from diagnostic_msgs.msg import KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
@@ -41,6 +36,8 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from betty_ros import diagnostics
+from betty_ros import node_main
 from betty_sim import commands
 from betty_sim import kernel_timing
 from betty_sim import pid as firmware_pid
@@ -60,17 +57,6 @@ def _stamp(t_s: float):
     from builtin_interfaces.msg import Time
     ns = int(round(t_s * NS_PER_S))
     return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
-
-
-def _kv(values: dict) -> list:
-    out = []
-    for k, v in values.items():
-        if isinstance(v, bool):
-            v = 'true' if v else 'false'
-        elif isinstance(v, float):
-            v = '' if not math.isfinite(v) else f'{v:.6g}'
-        out.append(KeyValue(key=k, value=str(v)))
-    return out
 
 
 class SimNode(Node):
@@ -414,9 +400,8 @@ class SimNode(Node):
         msg.data = img.tobytes()
         self.sheet_pub.publish(msg)
 
-    def _status(self, name, level, message, values) -> DiagnosticStatus:
-        return DiagnosticStatus(level=bytes([level]), name=name, message=message,
-                                hardware_id='betty_twin', values=_kv(values))
+    def _status(self, name, level, message, values):
+        return diagnostics.status(name, level, message, values, hardware_id='betty_twin')
 
     def _publish_diagnostics(self) -> None:
         tw = self.twin
@@ -485,20 +470,7 @@ class SimNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        # a second SIGINT (Ctrl-C twice, or a supervisor that signals again) must not
-        # interrupt the clean-up and turn a clean exit into a traceback
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    node_main.run(SimNode, args)
 
 
 if __name__ == '__main__':

@@ -1,10 +1,5 @@
 """sim_node in-process (trajectory to done, bad input, collision warning, save, reset,
 parameters) and as a process (exit 0 within 5 s of SIGINT)."""
-import os
-import signal
-import subprocess
-import sys
-import time
 
 from betty_sim.sim_node import SimNode
 from builtin_interfaces.msg import Duration
@@ -21,6 +16,8 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint
+
+from betty_ros import testing
 
 RIGHT = ['r_shoulder_frontal', 'r_shoulder_lateral', 'r_elbow']
 
@@ -54,12 +51,7 @@ class Rig:
                                and self.cmd_pub.get_subscription_count() > 0 and self.states)
 
     def spin_until(self, cond, timeout_s=10.0):
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if cond():
-                return True
-            self.ex.spin_once(timeout_sec=0.02)
-        return cond()
+        return testing.spin_until(self.ex, cond, timeout_s, step_s=0.02)
 
     def status(self, name):
         for d in reversed(self.diags):
@@ -180,50 +172,15 @@ def test_bad_parameters_are_refused(rig):
     assert ok[0].successful and rig.node.twin.settings.protocol == 'paper8'
 
 
-def test_exits_0_within_5_s_of_sigint():
-    proc = subprocess.Popen([sys.executable, '-m', 'betty_sim.sim_node'],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env=dict(os.environ))
-    deadline = time.monotonic() + 20
-    out = ''
-    while time.monotonic() < deadline and 'twin ready' not in out:
-        line = proc.stdout.readline()
-        if not line:
-            break
-        out += line
-    assert proc.poll() is None, out
-    t0 = time.monotonic()
-    proc.send_signal(signal.SIGINT)
-    try:
-        rest, _ = proc.communicate(timeout=10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        rest, _ = proc.communicate()
-        pytest.fail(f'no exit within 10 s of SIGINT: {out + rest}')
-    assert proc.returncode == 0, out + rest
-    assert time.monotonic() - t0 < 5.0
+def test_exits_0_within_5_s_of_sigint(context):
+    code, seconds, out = testing.run_node_and_interrupt(context, 'betty_sim.sim_node',
+                                                        'sim_node')
+    assert code == 0, out
+    assert seconds < 5.0
 
 
-def test_a_second_sigint_during_clean_up_still_exits_0():
-    proc = subprocess.Popen([sys.executable, '-m', 'betty_sim.sim_node'],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env=dict(os.environ))
-    out = ''
-    deadline = time.monotonic() + 20
-    while time.monotonic() < deadline and 'twin ready' not in out:
-        line = proc.stdout.readline()
-        if not line:
-            break
-        out += line
-    time.sleep(1.0)                                  # spinning
-    proc.send_signal(signal.SIGINT)
-    time.sleep(0.05)
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-    try:
-        rest, _ = proc.communicate(timeout=10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        rest, _ = proc.communicate()
-    assert proc.returncode == 0, out + rest
-    assert 'Traceback' not in rest
+def test_a_second_sigint_during_clean_up_still_exits_0(context):
+    code, _, out = testing.run_node_and_interrupt(context, 'betty_sim.sim_node', 'sim_node',
+                                                  second_sigint_s=0.0)
+    assert code == 0, out
+    assert 'Traceback' not in out

@@ -22,15 +22,16 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
 
-from betty_vision import diagnostics
+from betty_ros import diagnostics
+from betty_ros import node_main
 from betty_vision import edges
 from betty_vision import face
 from betty_vision import gate
 from betty_vision import image_msg
 from betty_vision import landmarks
+from betty_vision import middleware
 from betty_vision import params
 from betty_vision import portrait
-from betty_vision import spin
 
 DIAG_NAME = 'face_edge_node'
 
@@ -200,7 +201,7 @@ class FaceEdgeNode(Node):
 
 
 def main(args=None):
-    spin.run(FaceEdgeNode, args)
+    node_main.run(FaceEdgeNode, args, before_init=middleware.configure_large_images)
 
 
 if __name__ == '__main__':

@@ -28,11 +28,12 @@ from sensor_msgs.msg import Image
 from sensor_msgs.msg import JointState
 
 from betty_description import default
-from betty_vision import diagnostics
+from betty_ros import diagnostics
+from betty_ros import node_main
 from betty_vision import face
 from betty_vision import head_tracker
 from betty_vision import image_msg
-from betty_vision import spin
+from betty_vision import middleware
 
 DIAG_NAME = 'head_tracker_node: tracking'
 CLOCK_JUMP_S = 0.0          # a frame older than the last: the camera's clock was reset
@@ -183,7 +184,7 @@ class HeadTrackerNode(Node):
 
 
 def main(args=None):
-    spin.run(HeadTrackerNode, args)
+    node_main.run(HeadTrackerNode, args, before_init=middleware.configure_large_images)
 
 
 if __name__ == '__main__':

@@ -13,10 +13,11 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
 
-from betty_vision import diagnostics
+from betty_ros import diagnostics
+from betty_ros import node_main
 from betty_vision import image_msg
 from betty_vision import image_source
-from betty_vision import spin
+from betty_vision import middleware
 
 DIAG_NAME = 'image_publisher'
 
@@ -93,7 +94,7 @@ class ImagePublisher(Node):
 
 
 def main(args=None):
-    spin.run(ImagePublisher, args)
+    node_main.run(ImagePublisher, args, before_init=middleware.configure_large_images)
 
 
 if __name__ == '__main__':

@@ -22,13 +22,14 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
 
 from betty_description import default as default_model
-from betty_vision import diagnostics
+from betty_ros import diagnostics
+from betty_ros import node_main
 from betty_vision import drawing_path
 from betty_vision import image_msg
 from betty_vision import metrics
+from betty_vision import middleware
 from betty_vision import params
 from betty_vision import planner
-from betty_vision import spin
 from betty_vision import svg
 
 DIAG_NAME = 'path_planner_node'
@@ -146,7 +147,7 @@ class PathPlannerNode(Node):
 
 
 def main(args=None):
-    spin.run(PathPlannerNode, args)
+    node_main.run(PathPlannerNode, args, before_init=middleware.configure_large_images)
 
 
 if __name__ == '__main__':

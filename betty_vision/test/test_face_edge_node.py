@@ -9,7 +9,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
 
-from betty_vision import diagnostics
+from betty_ros import diagnostics
 from betty_vision import image_msg
 from betty_vision import portrait
 

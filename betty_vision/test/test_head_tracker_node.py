@@ -1,7 +1,6 @@
 """head_tracker_node in-process (a face off centre turns the head toward it, a photo with no
 face commands nothing, bad frames and parameters are refused) and as a process (exit 0 on
 SIGINT)."""
-import time
 
 from betty_vision.head_tracker_node import HeadTrackerNode
 from builtin_interfaces.msg import Time
@@ -13,7 +12,8 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
 from sensor_msgs.msg import JointState
 
-from betty_vision import diagnostics
+from betty_ros import diagnostics
+from betty_ros import testing
 from betty_vision import face
 from betty_vision import image_msg
 
@@ -46,13 +46,8 @@ class Rig:
         self.executor.add_node(node)
         self.executor.add_node(self.probe)
 
-    def spin_until(self, condition, timeout_s=5.0) -> bool:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if condition():
-                return True
-            self.executor.spin_once(timeout_sec=0.05)
-        return condition()
+    def spin_until(self, condition, timeout_s=5.0):
+        return testing.spin_until(self.executor, condition, timeout_s, step_s=0.05)
 
     def spin_for(self, duration_s):
         self.spin_until(lambda: False, duration_s)

@@ -5,7 +5,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
 
-from betty_vision import diagnostics
+from betty_ros import diagnostics
 from betty_vision import image_msg
 
 

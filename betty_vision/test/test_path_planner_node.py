@@ -10,7 +10,7 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
 
 from betty_description import default
-from betty_vision import diagnostics
+from betty_ros import diagnostics
 from betty_vision import drawing_path
 from betty_vision import edges
 from betty_vision import face

@@ -1,4 +1,4 @@
-"""The node plumbing shared by ik_node and drum_node."""
+"""messages, parameters and node diagnostics: the helpers the node files share."""
 import math
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -6,7 +6,9 @@ import numpy as np
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from betty_kinematics import spin
+from betty_ros import diagnostics
+from betty_ros import messages
+from betty_ros import parameters
 
 ARM = ['r_shoulder_frontal', 'r_shoulder_lateral', 'r_elbow']
 
@@ -14,13 +16,13 @@ ARM = ['r_shoulder_frontal', 'r_shoulder_lateral', 'r_elbow']
 def test_joint_positions_in_the_asked_order():
     msg = JointState(name=['r_elbow', 'head_pan', 'r_shoulder_frontal', 'r_shoulder_lateral'],
                      position=[-1.0, 0.3, -1.5, 0.2])
-    assert list(spin.joint_positions(msg, ARM)) == [-1.5, 0.2, -1.0]
+    assert list(messages.joint_positions(msg, ARM)) == [-1.5, 0.2, -1.0]
 
 
 def test_joint_positions_refuses_missing_malformed_or_non_finite():
-    assert spin.joint_positions(JointState(name=ARM[:2], position=[0.0, 0.0]), ARM) is None
-    assert spin.joint_positions(JointState(name=ARM, position=[0.0, 0.0]), ARM) is None
-    assert spin.joint_positions(JointState(name=ARM, position=[0.0, math.nan, 0.0]),
+    assert messages.joint_positions(JointState(name=ARM[:2], position=[0.0, 0.0]), ARM) is None
+    assert messages.joint_positions(JointState(name=ARM, position=[0.0, 0.0]), ARM) is None
+    assert messages.joint_positions(JointState(name=ARM, position=[0.0, math.nan, 0.0]),
                                 ARM) is None
 
 
@@ -28,7 +30,7 @@ def test_parameter_guard_refuses_the_first_bad_value():
     def check(name, value):
         return f'{name} must be > 0, got {value}' if value <= 0 else ''
 
-    guard = spin.parameter_guard(check)
+    guard = parameters.parameter_guard(check)
     assert guard([Parameter('a', value=1.0), Parameter('b', value=2.0)]).successful
     result = guard([Parameter('a', value=1.0), Parameter('b', value=-2.0)])
     assert not result.successful and result.reason == 'b must be > 0, got -2.0'
@@ -37,7 +39,7 @@ def test_parameter_guard_refuses_the_first_bad_value():
 def test_trajectory_msg_times_positions_and_optional_velocities():
     t = np.array([0.0, 0.5, 1.25, 2.000000001])
     q = np.arange(12, dtype=float).reshape(4, 3)
-    msg = spin.trajectory_msg(['a', 'b', 'c'], t, q, qd_rad_s=-q)
+    msg = messages.trajectory_msg(['a', 'b', 'c'], t, q, qd_rad_s=-q)
     assert msg.header.frame_id == 'torso' and list(msg.joint_names) == ['a', 'b', 'c']
     assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (0, 0)
     got = [p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points]
@@ -45,7 +47,7 @@ def test_trajectory_msg_times_positions_and_optional_velocities():
     assert msg.points[3].time_from_start.sec == 2 and msg.points[3].time_from_start.nanosec == 1
     np.testing.assert_array_equal([p.positions for p in msg.points], q)
     np.testing.assert_array_equal([p.velocities for p in msg.points], -q)
-    assert all(len(p.velocities) == 0 for p in spin.trajectory_msg('abc', t, q).points)
+    assert all(len(p.velocities) == 0 for p in messages.trajectory_msg('abc', t, q).points)
 
 
 class ClockNodeDouble:
@@ -61,8 +63,8 @@ class ClockNodeDouble:
 
 
 def test_diagnostic_array_one_status_with_string_values():
-    arr = spin.diagnostic_array(ClockNodeDouble(), DiagnosticStatus.ERROR, 'n: s', 'hw', 'bad',
-                                {'a': 1.5, 'b': 'x'})
+    arr = diagnostics.node_array(ClockNodeDouble(), DiagnosticStatus.ERROR, 'n: s', 'hw', 'bad',
+                                 {'a': 1.5, 'b': 'x'})
     assert (arr.header.stamp.sec, arr.header.stamp.nanosec) == (12, 5)
     (st,) = arr.status
     assert (st.level, st.name, st.hardware_id, st.message) == \

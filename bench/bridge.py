@@ -49,8 +49,8 @@ from sensor_msgs.msg import JointState  # noqa: E402
 import simavr_harness  # noqa: E402
 
 from betty_bridge import protocol  # noqa: E402
-from betty_bridge import units  # noqa: E402
 from betty_bringup import graph  # noqa: E402
+from betty_description import commands  # noqa: E402
 from betty_description import default  # noqa: E402
 
 BAUD = 57600
@@ -290,7 +290,7 @@ def measure_latency(sim, probe, tmp, proto, duration_s, bus_log, pc_log, kernel_
         if bridge is not None and not probe.wait_for_command_subscriber(30.0):
             raise RuntimeError('bridge_node never subscribed /betty/joint_command')
         probe.spin(0.5)
-        home = units.goal_positions(M, M.pose('home'))
+        home = commands.Encoder(M).goal_positions(M.pose('home'))
         end = time.monotonic() + duration_s
         k = 0
         while time.monotonic() < end:

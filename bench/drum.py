@@ -23,7 +23,7 @@ import pathlib
 import platform
 import time
 
-from betty_bringup.drum import score
+from betty_bringup.drum_scoring import score
 from betty_sim.twin import Twin
 
 from betty_kinematics import drum_pattern

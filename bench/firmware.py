@@ -240,12 +240,11 @@ def run_fixed_rate(elf, rate_hz, seconds, vector, workdir: pathlib.Path) -> dict
 
 def run_settling(elf, seconds, workdir: pathlib.Path) -> dict:
     """Adaptive mode from power-up: when does the latency settle at the PID set point?"""
-    setpoint_us = None
-    try:
-        import pid_ctypes
-        lib = pid_ctypes.load(REPO / 'build' / 'firmware-host' / 'libbetty_pid.so')
-        setpoint_us = int(lib.default_config().setpoint_us)
-    except (ImportError, OSError, AttributeError) as exc:
+    from betty_sim import pid as firmware_pid
+    try:      # the firmware's own PID (host build), through the twin's binding
+        setpoint_us = firmware_pid.Pid.load(
+            REPO / 'build' / 'firmware-host' / 'libbetty_pid.so').setpoint_us
+    except (firmware_pid.PidUnavailable, OSError, ValueError) as exc:
         return {'error': f'PID set point unknown: {exc}'}
     pc_log = workdir / 'pc_settle.log'
     sim = simavr_harness.SimavrHarness(elf, realtime=False, time_limit_s=seconds,
@@ -381,6 +380,12 @@ def main(argv=None) -> int:
               f'+-10 %): {when}; tick {settling["first_tick_hz"]} -> '
               f'{settling["final_tick_hz"]} Hz, final latency {settling["final_latency_us"]} us')
     print(f'\nwrote {RESULTS.relative_to(REPO)} ({result["wall_seconds"]} s wall)')
+    failed = [f'{r["rate_hz"]} Hz: {r["error"]}' for r in runs if 'error' in r]
+    failed += [f'PID settling: {settling["error"]}'] if 'error' in settling else []
+    if failed:           # a section that could not run is a failed bench, not a footnote
+        print('bench/firmware.py: sections that did not run: ' + '; '.join(failed),
+              file=sys.stderr)
+        return 1
     return 0
 
 

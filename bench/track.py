@@ -9,7 +9,7 @@ Rows:
     processes): frames the tracker processed per sim second and per wall second, settling
     time and steady centre error (fraction of the image width) from its track.json, and the
     tracker's own face.detect time per frame.
-  * in-process @ R Hz: betty_bringup.track.simulate (twin, head camera, face.detect and the
+  * in-process @ R Hz: tests/track_loop.simulate (twin, head camera, face.detect and the
     IBVS controller in one process, each command applied after its own measured vision
     time): the same error figures, and the wall time per frame split into render, detect
     and the rest (physics, controller).
@@ -33,11 +33,13 @@ import tempfile
 import time
 
 os.environ.setdefault('MUJOCO_GL', 'egl')
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / 'tests'))
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
+import track_loop  # noqa: E402
 
-from betty_bringup import track  # noqa: E402
+from betty_bringup import track_analysis  # noqa: E402
 from betty_vision import data  # noqa: E402
 from betty_vision import face  # noqa: E402
 from betty_vision import head_tracker  # noqa: E402
@@ -75,9 +77,9 @@ def graph_run(duration_s: float, rate_hz: float) -> dict:
 
 def in_process_run(duration_s: float, rate_hz: float):
     t0 = time.monotonic()
-    samples, frames = track.simulate(data.path(), duration_s, rate_hz, keep_every_s=0.5)
+    samples, frames = track_loop.simulate(data.path(), duration_s, rate_hz, keep_every_s=0.5)
     wall = time.monotonic() - t0
-    m = track.metrics([s.t_s for s in samples], [s.error_frac for s in samples])
+    m = track_analysis.metrics([s.t_s for s in samples], [s.error_frac for s in samples])
     detect = np.array([s.detect_s for s in samples])
     row = {'rate_hz': rate_hz, 'wall_s': wall, 'frames': len(samples),
            'frames_per_sim_s': (len(samples) - 1) / (samples[-1].t_s - samples[0].t_s),

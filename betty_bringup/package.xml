@@ -8,6 +8,8 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>betty_description</exec_depend>
   <exec_depend>betty_kinematics</exec_depend>
   <exec_depend>betty_vision</exec_depend>

@@ -61,6 +61,31 @@ def missing(elf=None) -> Optional[str]:
     return None
 
 
+def skip_unless_runnable(elf=None) -> None:
+    """In a test: skip when the harness cannot run `elf` here, with the reason; when the
+    environment sets CI, fail instead (a CI run must not pass by skipping its SIL suites)."""
+    import os
+
+    import pytest
+    reason = missing(elf)
+    if reason is None:
+        return
+    if os.environ.get('CI'):
+        pytest.fail(f'CI is set and the SIL suite cannot run: {reason}')
+    pytest.skip(reason)
+
+
+def sil_mark(elf=None):
+    """A module's `pytestmark`: skip when the harness cannot run, unless CI is set (then the
+    tests run and fail on the missing harness)."""
+    import os
+
+    import pytest
+    reason = missing(elf)
+    return pytest.mark.skipif(reason is not None and not os.environ.get('CI'),
+                              reason=reason or '')
+
+
 @dataclasses.dataclass
 class HarnessState:
     """One STATE block: `servos[id]` maps field -> value (ints, except joint/model)."""

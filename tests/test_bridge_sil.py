@@ -28,8 +28,8 @@ from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from betty_bridge import protocol
-from betty_bridge import units
 from betty_bringup import graph
+from betty_description import commands
 from betty_description import default
 from betty_ros import testing
 
@@ -37,6 +37,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import simavr_harness  # noqa: E402
 
 M = default()
+ENCODER = commands.Encoder(M)
 NAMES = M.joint_names
 DXL_SYNC_WRITE = 0x83
 GOAL_POSITION = 0x1E
@@ -159,16 +160,12 @@ class Probe:
 
 @pytest.fixture(scope='module')
 def ros():
-    rclpy.init()
-    yield
-    rclpy.shutdown()
+    yield from testing.default_context()
 
 
 @pytest.mark.parametrize('proto', ['full10', 'paper8'])
 def test_bridge_drives_the_firmware_and_survives_an_unplugged_pty(ros, tmp_path, proto):
-    reason = simavr_harness.missing()
-    if reason:
-        pytest.skip(reason)
+    simavr_harness.skip_unless_runnable()
     bus_log = tmp_path / 'bus.log'
     link_path = tmp_path / 'ttyCM2'
     with simavr_harness.SimavrHarness(bus_log=bus_log) as sim:
@@ -204,7 +201,7 @@ def _drive_and_check(sim, relay, bridge, probe, bus_log, proto):
     for n, q in target.items():
         q_final[NAMES.index(n)] = q
     # joints the trajectory did not name held the goal the bridge seeded them with
-    want = np.array(protocol.quantize(proto, units.goal_positions(M, q_final)))
+    want = np.array(protocol.quantize(proto, ENCODER.goal_positions(q_final)))
     held = [i for i, n in enumerate(NAMES) if n not in target]
 
     def servo_goals():
@@ -238,7 +235,7 @@ def _drive_and_check(sim, relay, bridge, probe, bus_log, proto):
         st = sim.state()
         loads = [st.servos[i + 1]['load'] for i in range(10)]
         positions = [st.servos[i + 1]['position'] for i in range(10)]
-        return (units.loads_to_effort_nm(M, loads), units.positions_to_rad(M, positions),
+        return (ENCODER.effort_nm(loads), ENCODER.positions_to_rad(positions),
                 loads)
 
     before = snapshot()
@@ -281,13 +278,13 @@ def _drive_and_check(sim, relay, bridge, probe, bus_log, proto):
     assert probe.status('bridge/link').get('link_state') == 'connected' or probe.spin_until(
         lambda: probe.status('bridge/link').get('link_state') == 'connected', 5.0)
     pan = NAMES.index('head_pan')
-    stale_goal = protocol.quantize(proto, units.goal_positions(
-        M, np.where(np.arange(10) == pan, stale_target, q_final)))[pan]
+    stale_goal = protocol.quantize(proto, ENCODER.goal_positions(
+        np.where(np.arange(10) == pan, stale_target, q_final)))[pan]
     time.sleep(0.5)
     assert servo_goals()[pan] != stale_goal, 'the trajectory sent while unplugged was replayed'
     # and it takes new commands again
     probe.traj_pub.publish(trajectory(['head_pan'], [(0.6, [-0.3])]))
-    new_goal = protocol.quantize(proto, units.goal_positions(
-        M, np.where(np.arange(10) == pan, -0.3, q_final)))[pan]
+    new_goal = protocol.quantize(proto, ENCODER.goal_positions(
+        np.where(np.arange(10) == pan, -0.3, q_final)))[pan]
     assert probe.spin_until(lambda: servo_goals()[pan] == new_goal, 10.0)
     assert 'link down' in log() and log().count('link connected') >= 2

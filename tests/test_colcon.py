@@ -71,7 +71,7 @@ ROSDEP_KEYS = {'cv2': 'python3-opencv', 'numpy': 'python3-numpy', 'yaml': 'pytho
                'skimage': 'python3-skimage', 'matplotlib': 'python3-matplotlib',
                'dlib': 'python3-dlib'}
 ROS_PACKAGES = re.compile(r'^(rclpy|\w+_msgs|std_srvs|rcl_interfaces|builtin_interfaces|'
-                          r'ament_index_python|betty_\w+)$')
+                          r'ament_index_python|launch|launch_ros|betty_\w+)$')
 
 
 @pytest.mark.parametrize('package', PACKAGES)
@@ -79,7 +79,8 @@ def test_package_xml_declares_what_the_code_imports(package):
     xml = (REPO / package / 'package.xml').read_text()
     declared = set(re.findall(r'<(?:exec_)?depend>([^<]+)</', xml))
     needed = set()
-    for source in (REPO / package / package).rglob('*.py'):
+    sources = [*(REPO / package / package).rglob('*.py'), *(REPO / package).glob('launch/*.py')]
+    for source in sources:
         for name in re.findall(r'^\s*(?:from|import) (\w+)', source.read_text(), re.M):
             if name in ROSDEP_KEYS:
                 needed.add(ROSDEP_KEYS[name])

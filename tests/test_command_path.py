@@ -1,27 +1,93 @@
-"""The bridge and the twin put the same command on the servos: BridgeCore's SYNC_WRITE
-frames (betty_bridge: units + protocol) carry exactly what the twin's command path
+"""One command contract: bridge_node and sim_node declare the same command parameters (the
+table of betty_description.command_params, same defaults, bounds and refusals), and the
+bridge and the twin put the same command on the servos: BridgeCore's SYNC_WRITE frames
+(betty_bridge.protocol over the shared Encoder) carry exactly what the twin's command path
 (betty_sim.commands over betty_description.commands) samples, speeds and quantises."""
 import dataclasses
 
+from betty_bridge.bridge_node import BridgeNode
+from betty_sim.sim_node import SimNode
 import numpy as np
 import pytest
+from rclpy.parameter import Parameter
 
 from betty_bridge import core
 from betty_bridge import protocol
-from betty_bridge import units
+from betty_description import command_params
 from betty_description import commands as shared
 from betty_description import default
+from betty_ros import testing
 from betty_sim import commands as twin_path
 
 M = default()
 NAMES = M.joint_names
 ENC = shared.Encoder(M)
 CAP = float(np.min(M.max_speeds_rad_s()))
+COMMAND_PARAMETERS = list(command_params.PARAMETERS)
+
+
+@pytest.fixture(scope='module')
+def ros_context():
+    yield from testing.ros_context()
+
+
+@pytest.fixture(scope='module')
+def nodes(ros_context):
+    """sim_node and bridge_node in-process (the bridge on a loopback port: no robot)."""
+    sim = SimNode(context=ros_context)
+    bridge = BridgeNode(context=ros_context,
+                        parameter_overrides=[Parameter('port', value='loop://')])
+    yield sim, bridge
+    bridge.destroy_node()
+    sim.destroy_node()
+
+
+def test_both_nodes_declare_the_command_parameters_alike(nodes):
+    sim, bridge = nodes
+    d_sim = sim.describe_parameters(COMMAND_PARAMETERS)
+    d_bridge = bridge.describe_parameters(COMMAND_PARAMETERS)
+    assert d_sim == d_bridge
+    for d, (name, spec) in zip(d_sim, command_params.PARAMETERS.items()):
+        assert d.name == name and d.description == spec.description
+        assert d.additional_constraints == spec.constraints and not d.read_only
+        if spec.choices:
+            assert list(d.floating_point_range) == []
+        else:
+            (r,) = d.floating_point_range
+            assert (r.from_value, r.to_value) == (spec.lo, spec.hi), name
+    defaults = [spec.default for spec in command_params.PARAMETERS.values()]
+    assert [p.value for p in sim.get_parameters(COMMAND_PARAMETERS)] == defaults
+    assert [p.value for p in bridge.get_parameters(COMMAND_PARAMETERS)] == defaults
+
+
+@pytest.mark.parametrize('name, value', [
+    ('speed_margin', 0.5), ('rate_hz', 0.0), ('rate_hz', 5000.0), ('protocol', 'paper9'),
+    ('on_invalid', 'ignore'), ('min_speed_rad_s', 0.0), ('jump_tolerance_rad', -0.01),
+    ('jump_tolerance_rad', 0.5), ('moving_speed_rad_s', 20.0), ('command_speed_rad_s', 0.0),
+])
+def test_both_nodes_refuse_the_same_values(nodes, name, value):
+    results = [n.set_parameters([Parameter(name, value=value)])[0] for n in nodes]
+    assert not any(r.successful for r in results), (name, value)
+    assert results[0].reason == results[1].reason
+    assert [n.get_parameter(name).value for n in nodes] == \
+        [command_params.PARAMETERS[name].default] * 2
+
+
+def test_both_nodes_take_a_value_within_bounds(nodes):
+    sim, bridge = nodes
+    for n in nodes:
+        try:
+            assert n.set_parameters([Parameter('speed_margin', value=1.0),
+                                     Parameter('jump_tolerance_rad', value=0.05)])[0].successful
+        finally:
+            n.set_parameters([Parameter('speed_margin', value=1.5),
+                              Parameter('jump_tolerance_rad', value=0.02)])
+    assert bridge.core.settings.jump_tolerance_rad == sim.twin.settings.jump_tolerance_rad
 
 
 def bridge_frame(proto, q, speed_rad_s):
-    positions = units.goal_positions(M, q)
-    speed = units.speed_units(M, speed_rad_s)
+    positions = ENC.goal_positions(q)
+    speed = ENC.speed_units(speed_rad_s)
     return protocol.decode_frame(protocol.encode_sync(proto, positions, speed))
 
 
@@ -50,7 +116,7 @@ def test_every_position_and_speed_encodes_alike(proto):
 def ready_core(settings):
     c = core.BridgeCore(M, settings)
     c.on_connected(0.0)
-    home = units.goal_positions(M, M.pose('home'))
+    home = ENC.goal_positions(M.pose('home'))
     c.on_frames([protocol.decode_frame(protocol.encode_torque_report(0, home, (0,) * 10,
                                                                      2000, 100))], 0.0)
     assert c.ready

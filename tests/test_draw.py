@@ -107,13 +107,20 @@ def test_bad_arguments_exit_2(tmp_path):
 def test_ctrl_c_stops_every_node(tmp_path):
     proc = subprocess.Popen([str(BETTY), 'draw', '--out', str(tmp_path)],
                             stderr=subprocess.PIPE, text=True)
-    # interrupt once the nodes are up (their logs exist), as a user pressing Ctrl-C would
-    deadline = time.monotonic() + 60
-    while len(list((tmp_path / 'logs').glob('*.log'))) < 4 and time.monotonic() < deadline:
-        time.sleep(0.2)
-    time.sleep(2.0)
+    # interrupt once every node is up and the drawing is under way (the job's progress
+    # line has left the start stage), as a user pressing Ctrl-C would
+    seen, deadline = [], time.monotonic() + 90
+    while time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        seen.append(line)
+        if '%  start' not in line and '%  ' in line:
+            break
+    assert proc.poll() is None and '%  ' in seen[-1], ''.join(seen)[-2000:]
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
+    err = ''.join(seen) + err
     report = json.loads((tmp_path / 'report.json').read_text())
     assert proc.returncode == report['exit']['code'] == 130, err[-2000:]
     assert set(report['node_exit_codes']) == {'face_edge_node', 'path_planner_node', 'ik_node',

@@ -5,15 +5,12 @@ import pathlib
 import subprocess
 import sys
 
-import pytest
-
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import simavr_harness  # noqa: E402
 
 BETTY = pathlib.Path(sys.prefix) / 'bin' / 'betty'
 
-pytestmark = pytest.mark.skipif(simavr_harness.missing() is not None,
-                                reason=str(simavr_harness.missing()))
+pytestmark = simavr_harness.sil_mark()
 
 
 def test_betty_draws_through_the_bridge_on_the_firmware(tmp_path):

@@ -10,7 +10,8 @@ import wave
 import numpy as np
 import pytest
 
-from betty_bringup import drum
+from betty_bringup import drum_scoring
+from betty_bringup import report as rep
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 PATTERNS = ROOT / 'betty_kinematics' / 'patterns'
@@ -95,7 +96,7 @@ def test_outputs_plot_and_sound(rock):
 
 def test_unplayable_roll_is_reported_before_playing(tmp_path):
     run = betty('drum', PATTERNS / 'fast_roll.txt', '--out', tmp_path, cwd=tmp_path)
-    assert run.returncode == drum.EXIT_UNPLAYABLE, run.stderr[-3000:]
+    assert run.returncode == rep.EXIT_NOTHING, run.stderr[-3000:]
     assert 'too close' in run.stderr and 'needs' in run.stderr
     result = json.loads((tmp_path / 'hits.json').read_text())
     bad = result['infeasible']
@@ -125,8 +126,8 @@ def test_score_finds_missed_extra_and_wrong_pad():
 
     def hit(t, pad, arm='left'):
         return {'t_s': t + 10, 'trajectory_t_s': t, 'pad': pad, 'arm': arm, 'speed_m_s': 0.3}
-    s = drum.score(plan, [hit(1.012, 'kick'), hit(1.5, 'kick'), hit(2.001, 'snare', 'right'),
-                          hit(3.0, 'tom')])
+    hits = [hit(1.012, 'kick'), hit(1.5, 'kick'), hit(2.001, 'snare', 'right'), hit(3.0, 'tom')]
+    s = drum_scoring.score(plan, hits)
     rows = s['notes']
     assert rows[0]['error_s'] == pytest.approx(0.012) and rows[0]['right_pad']
     assert rows[1]['actual'] is None                       # a hit on the wrong pad is no hit
@@ -139,7 +140,7 @@ def test_score_finds_missed_extra_and_wrong_pad():
 
 
 def test_render_wav_places_each_sound_at_its_time(tmp_path):
-    length = drum.render_wav(tmp_path / 'x.wav', [(1.0, 'kick', 1.0), (1.5, 'hihat', 0.5)])
+    length = drum_scoring.render_wav(tmp_path / 'x.wav', [(1.0, 'kick', 1.0), (1.5, 'hihat', 0.5)])
     assert length == pytest.approx(0.2 + 0.5 + 0.6, abs=1e-3)
     with wave.open(str(tmp_path / 'x.wav')) as w:
         pcm = np.frombuffer(w.readframes(w.getnframes()), '<i2').astype(float)

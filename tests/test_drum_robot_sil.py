@@ -8,7 +8,6 @@ import sys
 import wave
 
 import numpy as np
-import pytest
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import simavr_harness  # noqa: E402
@@ -16,8 +15,7 @@ import simavr_harness  # noqa: E402
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 BETTY = pathlib.Path(sys.prefix) / 'bin' / 'betty'
 
-pytestmark = pytest.mark.skipif(simavr_harness.missing() is not None,
-                                reason=str(simavr_harness.missing()))
+pytestmark = simavr_harness.sil_mark()
 
 
 def test_betty_drums_through_the_bridge_on_the_firmware(tmp_path):

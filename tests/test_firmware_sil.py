@@ -22,8 +22,7 @@ from betty_description import default as default_model
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import simavr_harness  # noqa: E402
 
-pytestmark = pytest.mark.skipif(simavr_harness.missing() is not None,
-                                reason=str(simavr_harness.missing()))
+pytestmark = simavr_harness.sil_mark()
 
 WAIT_S = 30.0            # wall-clock patience for anything the firmware must do
 GOAL_ADDR = 0x1E

@@ -17,9 +17,7 @@ RELAY = simavr_harness.SELFTEST_RELAY_ELF
 
 
 def _skip_unless_built(elf):
-    reason = simavr_harness.missing(elf)
-    if reason:
-        pytest.skip(reason)
+    simavr_harness.skip_unless_runnable(elf)
 
 
 def _read_exactly(port, n, timeout_s=5.0) -> bytes:

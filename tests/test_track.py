@@ -11,13 +11,16 @@ import pathlib
 import subprocess
 import sys
 
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+
 os.environ.setdefault('MUJOCO_GL', 'egl')
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+import track_loop  # noqa: E402
 
-from betty_bringup import track  # noqa: E402
+from betty_bringup import track_analysis  # noqa: E402
 from betty_description import mjcf  # noqa: E402
 from betty_vision import data as vision_data  # noqa: E402
 
@@ -32,10 +35,10 @@ def test_the_path_moves_sideways_and_up_and_down():
 
 
 def test_in_process_the_face_stays_within_10_percent_after_settling(record_property):
-    samples, frames = track.simulate(vision_data.path(), duration_s=12.0, rate_hz=15.0,
+    samples, frames = track_loop.simulate(vision_data.path(), duration_s=12.0, rate_hz=15.0,
                                      keep_every_s=2.0)
     t = [s.t_s for s in samples]
-    m = track.metrics(t, [s.error_frac for s in samples], BOUND)
+    m = track_analysis.metrics(t, [s.error_frac for s in samples], BOUND)
     for key in ('settling_time_s', 'steady_error_mean_frac', 'steady_error_max_frac',
                 'steady_missed_frames'):
         record_property(key, m[key])
@@ -53,7 +56,7 @@ def test_in_process_the_face_stays_within_10_percent_after_settling(record_prope
 
 
 def test_in_process_a_photo_without_a_face_leaves_the_head_still():
-    samples, _ = track.simulate(vision_data.path(vision_data.NO_FACE), duration_s=4.0)
+    samples, _ = track_loop.simulate(vision_data.path(vision_data.NO_FACE), duration_s=4.0)
     assert len(samples) > 60
     assert all(s.box is None and not s.moved for s in samples)
     for q in ([s.pan_rad for s in samples], [s.tilt_rad for s in samples]):
@@ -63,11 +66,12 @@ def test_in_process_a_photo_without_a_face_leaves_the_head_still():
 def test_metrics_settling_and_steady_error_by_hand():
     t = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5]
     e = [0.3, 0.2, 0.08, 0.12, 0.05, None]
-    m = track.metrics(t, e, 0.10)
+    m = track_analysis.metrics(t, e, 0.10)
     assert m['settling_time_s'] == pytest.approx(0.4)
     assert m['steady_missed_frames'] == 1 and m['steady_error_max_frac'] == pytest.approx(0.05)
-    assert track.metrics(t, [0.3, 0.2, 0.1, 0.05, 0.05, 0.2], 0.10)['settling_time_s'] is None
-    assert track.metrics(t, [None] * 6)['frames_with_face'] == 0
+    late = track_analysis.metrics(t, [0.3, 0.2, 0.1, 0.05, 0.05, 0.2], 0.10)
+    assert late['settling_time_s'] is None
+    assert track_analysis.metrics(t, [None] * 6)['frames_with_face'] == 0
 
 
 # A DDS domain of its own: the tracker's head commands on /betty/joint_command must not reach

@@ -11,7 +11,6 @@ import pathlib
 import sys
 
 import numpy as np
-import pytest
 
 from betty_bridge import protocol
 from betty_sim import kernel_timing
@@ -22,8 +21,7 @@ import simavr_harness  # noqa: E402
 RATES_S = {10: 4.5, 100: 2.0, 500: 0.8, 1000: 1.0, 2000: 0.6}   # tick [Hz] -> simulated s
 TARGET = 0.20
 
-pytestmark = pytest.mark.skipif(simavr_harness.missing() is not None,
-                                reason=str(simavr_harness.missing()))
+pytestmark = simavr_harness.sil_mark()
 
 
 def firmware_latencies(rate_hz: int, seconds: float, workdir: pathlib.Path) -> list:

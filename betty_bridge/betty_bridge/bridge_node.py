@@ -3,7 +3,9 @@
 Subscribes /betty/joint_trajectory (trajectory_msgs/JointTrajectory) and /betty/joint_command
 (sensor_msgs/JointState, direct control); streams SYNC_WRITE frames at `rate_hz` over the
 serial link; publishes /joint_states from the torque reports and /diagnostics.
-Thin ROS adapter: the state machine is `core.BridgeCore`, the port is `link.SerialLink`.
+Thin ROS adapter: the state machine is `core.BridgeCore`, the port is `link.SerialLink`. The
+command parameters (and their defaults and bounds) are sim_node's too:
+betty_description.command_params.
 """
 import sys
 import threading
@@ -11,7 +13,6 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
@@ -20,13 +21,16 @@ from trajectory_msgs.msg import JointTrajectory
 from betty_bridge import core
 from betty_bridge import link
 from betty_bridge import protocol
-from betty_bridge import trajectory
+from betty_description import command_params
 from betty_description import default
 from betty_ros import diagnostics
 from betty_ros import node_main
+from betty_ros import parameters
 
 HARDWARE_ID = 'betty_cm2plus'
-MAX_RATE_HZ = 1000.0
+# the bridge's own parameters (the command parameters: command_params.PARAMETERS)
+BRIDGE_PARAMETERS = ('init_timeout_s', 'kernel_tick_hz', 'diagnostics_period_s', 'baud',
+                     'bits_per_byte')
 
 
 def _desc(text, read_only=False):
@@ -42,39 +46,21 @@ class BridgeNode(Node):
         self.declare_parameter('baud', 57600, _desc('PC link baud rate, 8N1', True))
         self.declare_parameter('bits_per_byte', 10.0, _desc(
             'line bits per byte for write pacing (10 for 8N1; 11 matches simavr)', True))
-        self.declare_parameter('protocol', 'full10', _desc(
-            "SYNC_WRITE form: 'paper8' (0x01, /4) or 'full10' (0x03, 10 bits)"))
-        self.declare_parameter('rate_hz', 50.0, _desc('SYNC_WRITE stream rate [Hz]'))
-        self.declare_parameter('on_invalid', 'reject', _desc(
-            "invalid command: 'reject' the message or 'clamp' it into range"))
-        self.declare_parameter('moving_speed_rad_s', 0.0, _desc(
-            'fixed Moving Speed [rad/s]; 0 = from the motion'))
-        self.declare_parameter('speed_margin', 1.5, _desc(
-            'Moving Speed = needed joint speed x this (>= 1)'))
-        self.declare_parameter('min_speed_rad_s', 0.3, _desc('lowest Moving Speed [rad/s]'))
-        self.declare_parameter('command_speed_rad_s', 1.0, _desc(
-            'Moving Speed of a /betty/joint_command without velocities [rad/s]'))
+        parameters.declare_table(self, command_params.PARAMETERS)     # as the other side
         self.declare_parameter('init_timeout_s', 2.0, _desc(
             'wait this long for a torque report to seed the goals, then use the last/home'))
         self.declare_parameter('kernel_tick_hz', 0, _desc(
             'on connect, fix the firmware tick at this rate [Hz]; 0 = leave its PID adaptive'))
         self.declare_parameter('diagnostics_period_s', 1.0, _desc('/diagnostics period [s]'))
-        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_on_set_parameters_callback(parameters.parameter_guard(_check))
         self.add_post_set_parameters_callback(self._apply_parameters)
-        for name in ('protocol', 'rate_hz', 'on_invalid', 'moving_speed_rad_s', 'speed_margin',
-                     'min_speed_rad_s', 'command_speed_rad_s', 'init_timeout_s',
-                     'kernel_tick_hz', 'diagnostics_period_s', 'baud', 'bits_per_byte'):
+        for name in (*command_params.PARAMETERS, *BRIDGE_PARAMETERS):
             error = _check(name, self.get_parameter(name).value)
             if error:
                 raise ValueError(error)
 
         self.model = default()
-        self.core = core.BridgeCore(self.model, core.Settings(
-            protocol=self._p('protocol'), on_invalid=self._p('on_invalid'),
-            moving_speed_rad_s=self._p('moving_speed_rad_s'),
-            speed_margin=self._p('speed_margin'), min_speed_rad_s=self._p('min_speed_rad_s'),
-            command_speed_rad_s=self._p('command_speed_rad_s'),
-            init_timeout_s=self._p('init_timeout_s')))
+        self.core = core.BridgeCore(self.model, core.Settings(**self._settings_values()))
         self._lock = threading.Lock()
 
         self.joint_pub = self.create_publisher(JointState, '/joint_states', 10)
@@ -98,24 +84,15 @@ class BridgeNode(Node):
         return self.get_parameter(name).value
 
     # -- parameters -----------------------------------------------------------------------
-    def _validate_parameters(self, params):
-        for p in params:
-            error = _check(p.name, p.value)
-            if error:
-                return SetParametersResult(successful=False, reason=error)
-        return SetParametersResult(successful=True)
+    def _settings_values(self) -> dict:
+        """The parameters core.Settings holds: the command parameters and init_timeout_s."""
+        return {n: self._p(n) for n in (*command_params.PARAMETERS, 'init_timeout_s')}
 
     def _apply_parameters(self, params):
         names = {p.name for p in params}
         with self._lock:
-            s = self.core.settings
-            s.protocol = self._p('protocol')
-            s.on_invalid = self._p('on_invalid')
-            s.moving_speed_rad_s = self._p('moving_speed_rad_s')
-            s.speed_margin = self._p('speed_margin')
-            s.min_speed_rad_s = self._p('min_speed_rad_s')
-            s.command_speed_rad_s = self._p('command_speed_rad_s')
-            s.init_timeout_s = self._p('init_timeout_s')
+            for name, value in self._settings_values().items():
+                setattr(self.core.settings, name, value)
         if 'rate_hz' in names:
             self._stream_timer.cancel()
             self.destroy_timer(self._stream_timer)
@@ -236,20 +213,13 @@ class BridgeNode(Node):
 
 
 def _check(name, value):
-    """'' if the parameter value is valid, else the reason naming it."""
-    positive = ('rate_hz', 'speed_margin', 'min_speed_rad_s', 'command_speed_rad_s',
-                'diagnostics_period_s', 'baud', 'bits_per_byte')
-    if name == 'protocol' and value not in protocol.PROTOCOLS:
-        return f'protocol must be one of {protocol.PROTOCOLS}, got {value!r}'
-    if name == 'on_invalid' and value not in trajectory.POLICIES:
-        return f'on_invalid must be one of {trajectory.POLICIES}, got {value!r}'
-    if name in positive and not value > 0:
+    """'' if the parameter value is valid, else the reason naming it (no side effects)."""
+    error = command_params.check_parameter(name, value)
+    if error:
+        return error
+    if name in ('diagnostics_period_s', 'baud', 'bits_per_byte') and not value > 0:
         return f'{name} must be > 0, got {value!r}'
-    if name == 'rate_hz' and value > MAX_RATE_HZ:
-        return f'rate_hz must be <= {MAX_RATE_HZ}, got {value!r}'
-    if name == 'speed_margin' and value < 1.0:
-        return f'speed_margin must be >= 1 (the servo would lag), got {value!r}'
-    if name in ('moving_speed_rad_s', 'init_timeout_s') and not value >= 0:
+    if name == 'init_timeout_s' and not value >= 0:
         return f'{name} must be >= 0, got {value!r}'
     if name == 'kernel_tick_hz' and not 0 <= value <= protocol.RATE_MAX_HZ:
         return f'kernel_tick_hz must be 0..{protocol.RATE_MAX_HZ}, got {value!r}'

@@ -4,7 +4,8 @@
 
   on_connected / on_disconnected   the link's state
   on_frames(frames, t)             decoded TORQUE_REPORT / STATUS frames
-  on_trajectory(...)               a JointTrajectory's fields (checked, see trajectory.py)
+  on_trajectory(...)               a JointTrajectory's fields (checked by
+                                   betty_description.commands, as the twin checks them)
   on_joint_command(...)            a direct JointState command (checked)
   tick(t) -> bytes | None          the SYNC_WRITE to stream now
   diagnostics(t)                   status dicts for /diagnostics
@@ -22,7 +23,9 @@ Decisions (documented in the README):
 * Moving Speed: the `moving_speed_rad_s` parameter if > 0; otherwise the fastest joint speed
   the trajectory needs right now x `speed_margin`, at least `min_speed_rad_s`; for a direct
   command its largest velocity, else `command_speed_rad_s`. Always capped at the slowest
-  servo's max speed (the frame carries one speed for all ten servos).
+  servo's max speed (the frame carries one speed for all ten servos). The policy, the checks
+  and the servo units are betty_description.commands (shared with the twin); the command
+  parameters and their defaults are betty_description.command_params.
 """
 from __future__ import annotations
 
@@ -33,8 +36,8 @@ from typing import Optional
 import numpy as np
 
 from betty_bridge import protocol
-from betty_bridge import trajectory as traj
-from betty_bridge import units
+from betty_description import command_params
+from betty_description import commands
 
 RATE_WINDOW_S = 2.0
 
@@ -81,15 +84,9 @@ class JointSample:
 
 
 @dataclasses.dataclass
-class Settings:
-    protocol: str = 'full10'
-    on_invalid: str = 'reject'
-    moving_speed_rad_s: float = 0.0     # > 0: fixed; 0: from the motion
-    speed_margin: float = 1.5
-    min_speed_rad_s: float = 0.3
-    command_speed_rad_s: float = 1.0
+class Settings(command_params.CommandSettings):
+    """The command parameters (shared with the twin) and the bridge's own."""
     init_timeout_s: float = 2.0
-    jump_tolerance_rad: float = 0.02
     settle_tolerance_rad: float = 0.03  # a joint within this of its goal has arrived
     settle_timeout_s: float = 2.0       # 'done' at the latest this long after the last goal
     settle_still_s: float = 0.25        # ... or once the joints stopped moving this long
@@ -103,13 +100,14 @@ class BridgeCore:
         self.n = len(model.joint_names)
         self.home_q = model.pose('home')
         self.max_speed_cap_rad_s = float(np.min(model.max_speeds_rad_s()))
+        self.encoder = commands.Encoder(model)
 
         self.connected = False
         self.connected_at_s = float('nan')
         self.goals_q: Optional[np.ndarray] = None    # None until seeded
         self.seeded_from = ''
         self.speed_rad_s = self.settings.min_speed_rad_s
-        self.trajectory: Optional[traj.Trajectory] = None
+        self.trajectory: Optional[commands.Trajectory] = None
         self.traj_start_s = 0.0
         self.traj_state = 'idle'   # idle waiting running settling done aborted cancelled
         self.settle_deadline_s = 0.0
@@ -196,8 +194,8 @@ class BridgeCore:
         load = np.array(r.loads)
         answered = ~((pos == 0) & (load == 0))
         self.servo_timeouts += int(np.count_nonzero(~answered))
-        q = units.positions_to_rad(self.model, pos)
-        effort = units.loads_to_effort_nm(self.model, load)
+        q = self.encoder.positions_to_rad(pos)
+        effort = self.encoder.effort_nm(load)
         prev = self.last_sample
         velocity = np.zeros(self.n)
         if prev is not None:
@@ -255,10 +253,10 @@ class BridgeCore:
             return Result(True, [], ['empty trajectory: motion stopped, holding the goals'])
         start = self._trajectory_start(names, times_s, positions)
         try:
-            checked = traj.check_trajectory(self.model, names, times_s, positions, velocities,
-                                            start, self.settings.on_invalid,
-                                            self.settings.jump_tolerance_rad)
-        except traj.InvalidCommand as exc:
+            checked = commands.check_trajectory(self.model, names, times_s, positions,
+                                                velocities, start, self.settings.on_invalid,
+                                                self.settings.jump_tolerance_rad)
+        except commands.InvalidCommand as exc:
             self.rejected_messages += 1
             return Result(False, [f'trajectory rejected: {p}' for p in exc.problems], [])
         self.clamped_values += len(checked.fixes)
@@ -295,10 +293,10 @@ class BridgeCore:
             return self._not_ready('joint command')
         self._sample_goal(now_s)
         try:
-            checked = traj.check_joint_command(self.model, names, positions, velocities,
-                                               self.goals_q, self.settings.on_invalid,
-                                               self.settings.command_speed_rad_s)
-        except traj.InvalidCommand as exc:
+            checked = commands.check_joint_command(self.model, names, positions, velocities,
+                                                   self.goals_q, self.settings.on_invalid,
+                                                   self.settings.command_speed_rad_s)
+        except commands.InvalidCommand as exc:
             self.rejected_messages += 1
             return Result(False, [f'joint command rejected: {p}' for p in exc.problems], [])
         self.clamped_values += len(checked.fixes)
@@ -306,17 +304,12 @@ class BridgeCore:
             self.traj_state = 'cancelled'
         self.trajectory = None
         self.goals_q, speed = checked.value
-        self.speed_rad_s = self._cap_speed(speed)
+        self.speed_rad_s = commands.moving_speed_rad_s(speed, self.settings.moving_speed_rad_s,
+                                                       self.max_speed_cap_rad_s)
         self.commands_accepted += 1
         return Result(True, [], checked.fixes)
 
     # -- PC -> firmware ---------------------------------------------------------------------
-    def _cap_speed(self, speed_rad_s: float) -> float:
-        fixed = self.settings.moving_speed_rad_s
-        if fixed > 0:
-            speed_rad_s = fixed
-        return float(min(max(speed_rad_s, 1e-6), self.max_speed_cap_rad_s))
-
     def _sample_goal(self, now_s: float) -> None:
         """Advance the goals along the running trajectory to now_s."""
         if self.trajectory is None or self.goals_q is None:
@@ -327,8 +320,9 @@ class BridgeCore:
         self.traj_state = 'running'
         q, qd = self.trajectory.sample(t)
         self.goals_q = q
-        need = float(np.max(np.abs(qd))) * self.settings.speed_margin
-        self.speed_rad_s = self._cap_speed(max(need, self.settings.min_speed_rad_s))
+        s = self.settings
+        self.speed_rad_s = commands.trajectory_speed_rad_s(
+            qd, s.speed_margin, s.min_speed_rad_s, s.moving_speed_rad_s, self.max_speed_cap_rad_s)
         if t >= self.trajectory.duration_s:
             # every goal is out: the servos still have to get there
             self.traj_state = 'settling'
@@ -354,8 +348,8 @@ class BridgeCore:
 
     def build_frame(self) -> bytes:
         """The SYNC_WRITE of the current goals and speed (no state change but counters)."""
-        positions = units.goal_positions(self.model, self.goals_q)
-        speed = units.speed_units(self.model, self.speed_rad_s)
+        positions = self.encoder.goal_positions(self.goals_q)
+        speed = self.encoder.speed_units(self.speed_rad_s)
         frame = protocol.encode_sync(self.settings.protocol, positions, speed)
         self.last_positions = positions
         self.frames_built += 1
@@ -391,7 +385,11 @@ class BridgeCore:
 
     def diagnostics(self, now_s: float, link_stats: Optional[dict] = None) -> list:
         """[{'name', 'level' (0 OK, 1 WARN, 2 ERROR), 'message', 'values': {key: value}}]."""
-        out = []
+        return [self._link_status(now_s, link_stats), self._kernel_status(),
+                self._commands_status(), self._trajectory_status(now_s)]
+
+    def _link_status(self, now_s: float, link_stats: Optional[dict]) -> dict:
+        """bridge/link: the serial link, torque reports and the firmware's own counters."""
         link_stats = dict(link_stats or {})
         dec_bad = link_stats.get('bad_frames', 0)
         level = 0
@@ -433,8 +431,10 @@ class BridgeCore:
                 level, msg = 1, f'servo timeout mask 0x{st.timeout_mask:03X}'
         if (dec_bad or self.dropped_reports) and level == 0:
             level, msg = 1, f'connected; {dec_bad} bad frames, {self.dropped_reports} reports lost'
-        out.append({'name': 'bridge/link', 'level': level, 'message': msg, 'values': values})
+        return {'name': 'bridge/link', 'level': level, 'message': msg, 'values': values}
 
+    def _kernel_status(self) -> dict:
+        """bridge/kernel: latency, jitter and tick rate from the torque reports."""
         lat = np.array(self.latency_us, dtype=float)
         jit = np.array(self.jitter_us, dtype=float)
         kvalues = {
@@ -446,10 +446,12 @@ class BridgeCore:
             'jitter_max_us': int(jit.max()) if jit.size else '',
             'tick_hz': self.tick_hz,
         }
-        out.append({'name': 'bridge/kernel', 'level': 0 if lat.size else 1,
-                    'message': 'from torque reports' if lat.size else 'no torque report yet',
-                    'values': kvalues})
+        return {'name': 'bridge/kernel', 'level': 0 if lat.size else 1,
+                'message': 'from torque reports' if lat.size else 'no torque report yet',
+                'values': kvalues}
 
+    def _commands_status(self) -> dict:
+        """bridge/commands: what was refused, clamped, dropped and taken."""
         cvalues = {
             'on_invalid': self.settings.on_invalid,
             'rejected_messages': self.rejected_messages,
@@ -460,16 +462,16 @@ class BridgeCore:
             'commands_accepted': self.commands_accepted,
         }
         c_level = 1 if (self.rejected_messages or self.clamped_values) else 0
-        out.append({'name': 'bridge/commands', 'level': c_level,
-                    'message': (f'{self.rejected_messages} rejected, {self.clamped_values} '
-                                'values clamped') if c_level else 'all commands valid',
-                    'values': cvalues})
+        return {'name': 'bridge/commands', 'level': c_level,
+                'message': (f'{self.rejected_messages} rejected, {self.clamped_values} '
+                            'values clamped') if c_level else 'all commands valid',
+                'values': cvalues}
 
+    def _trajectory_status(self, now_s: float) -> dict:
+        """bridge/trajectory: progress of the running trajectory (the keys of the twin's)."""
         prog = self.trajectory_progress(now_s)
-        out.append({'name': 'bridge/trajectory', 'level': 1 if prog['state'] == 'aborted' else 0,
-                    'message': prog['state'],
-                    'values': {'progress': round(prog['progress'], 4),
-                               'done': prog['done'], 'eta_s': round(prog['eta_s'], 3),
-                               'state': prog['state'],
-                               'trajectories': self.trajectories_accepted}})
-        return out
+        return {'name': 'bridge/trajectory', 'level': 1 if prog['state'] == 'aborted' else 0,
+                'message': prog['state'],
+                'values': {'progress': round(prog['progress'], 4), 'done': prog['done'],
+                           'eta_s': round(prog['eta_s'], 3), 'state': prog['state'],
+                           'trajectories': self.trajectories_accepted}}

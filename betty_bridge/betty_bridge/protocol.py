@@ -20,6 +20,13 @@ from typing import Iterable
 from typing import Optional
 from typing import Sequence
 
+from betty_description.commands import LOAD_CW_BIT
+from betty_description.commands import LOAD_MAGNITUDE_MASK
+from betty_description.commands import POSITION_MAX
+from betty_description.commands import PROTOCOLS
+from betty_description.commands import SPEED_MAX
+from betty_description.commands import SYNC_WRITE_BYTES
+
 HEADER = 0xFF
 MAX_PAYLOAD_BYTE = 0xFE
 
@@ -30,29 +37,23 @@ CMD_TORQUE_REPORT = 0x81
 CMD_STATUS = 0x82
 
 N_SERVOS = 10
-POSITION_MAX = 1023          # Dynamixel Goal Position / Moving Speed register range
-SPEED_MAX = 1023
+# register ranges, Present Load bits and the `protocol` values: betty_description.commands
 RATE_MAX_HZ = (1 << 14) - 1  # KERNEL RATE, 14-bit
 LATENCY_MAX_US = (1 << 21) - 1
-LOAD_CW_BIT = 1 << 10        # Present Load bit 10: direction CW
-LOAD_MAGNITUDE_MASK = 0x3FF
 
 KERNEL_MODE_ADAPTIVE = 0
 KERNEL_MODE_FIXED = 1
 
 # total frame length (header and CK included) per CMD
 FRAME_LENGTH = {
-    CMD_SYNC_WRITE_8: 14,
-    CMD_SYNC_WRITE_10: 25,
+    CMD_SYNC_WRITE_8: SYNC_WRITE_BYTES['paper8'],
+    CMD_SYNC_WRITE_10: SYNC_WRITE_BYTES['full10'],
     CMD_KERNEL: 6,
     CMD_TORQUE_REPORT: 49,
     CMD_STATUS: 17,
 }
 TO_FIRMWARE = (CMD_SYNC_WRITE_8, CMD_SYNC_WRITE_10, CMD_KERNEL)
 TO_PC = (CMD_TORQUE_REPORT, CMD_STATUS)
-
-# `protocol` parameter values of the bridge and the twin
-PROTOCOLS = ('paper8', 'full10')
 
 
 class ProtocolError(ValueError):

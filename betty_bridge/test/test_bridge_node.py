@@ -9,36 +9,33 @@ from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from betty_bridge import units
+from betty_description import commands
 from betty_description import default
 from betty_ros import testing
 
 M = default()
+ENC = commands.Encoder(M)
 
 
 @pytest.fixture(scope='module')
 def ros():
-    rclpy.init()
-    yield
-    rclpy.shutdown()
+    yield from testing.default_context()
 
 
-class Rig:
+class Rig(testing.Rig):
     """The node under test, a probe node, and the topics between them."""
 
     def __init__(self, port, **params):
         overrides = [Parameter('port', value=str(port)),
                      Parameter('diagnostics_period_s', value=0.2)]
         overrides += [Parameter(k, value=v) for k, v in params.items()]
-        self.node = BridgeNode(parameter_overrides=overrides)
-        self.probe = rclpy.create_node('bridge_probe')
+        super().__init__(BridgeNode(parameter_overrides=overrides), probe_name='bridge_probe',
+                         timeout_s=5.0, step_s=0.02)
         self.joint_states, self.diags = [], []
         self.probe.create_subscription(JointState, '/joint_states', self.joint_states.append,
                                        10)
@@ -46,12 +43,6 @@ class Rig:
         self.traj_pub = self.probe.create_publisher(JointTrajectory, '/betty/joint_trajectory',
                                                     10)
         self.cmd_pub = self.probe.create_publisher(JointState, '/betty/joint_command', 10)
-        self.ex = SingleThreadedExecutor()
-        self.ex.add_node(self.node)
-        self.ex.add_node(self.probe)
-
-    def spin_until(self, cond, timeout_s=5.0):
-        return testing.spin_until(self.ex, cond, timeout_s, step_s=0.02)
 
     def status(self, name):
         for arr in reversed(self.diags):
@@ -60,10 +51,6 @@ class Rig:
                     return {kv.key: kv.value for kv in s.values}
         return None
 
-    def close(self):
-        self.ex.shutdown()
-        self.node.destroy_node()
-        self.probe.destroy_node()
 
 
 @pytest.fixture
@@ -109,7 +96,7 @@ def test_joint_states_carry_positions_and_efforts(rig, fake_firmware):
     msg = rig.joint_states[-1]
     assert list(msg.name) == M.joint_names
     assert msg.effort[i] == pytest.approx(-300 / 1023 * 5.3)
-    want = units.positions_to_rad(M, fake_firmware.positions)
+    want = ENC.positions_to_rad(fake_firmware.positions)
     assert np.allclose(msg.position, want, atol=1e-9)
 
 
@@ -136,7 +123,7 @@ def test_direct_command_is_sent_at_once(rig, fake_firmware):
     goal = int(np.rint(M.rad_to_position([0.3] * 10)[i]))
     assert rig.spin_until(lambda: fake_firmware.positions[i] == goal)
     last = fake_firmware.sync_writes()[-1][1]
-    assert last.speed == units.speed_units(M, 0.5)
+    assert last.speed == ENC.speed_units(0.5)
 
 
 def test_parameters_are_validated(rig):

@@ -4,16 +4,17 @@ import pytest
 
 from betty_bridge import core
 from betty_bridge import protocol as p
-from betty_bridge import units
+from betty_description import commands
 from betty_description import default
 
 M = default()
+ENC = commands.Encoder(M)
 NAMES = M.joint_names
 PAN = NAMES.index('head_pan')
 
 
 def report(seq, positions=None, loads=(0,) * 10, latency_us=2000, tick_hz=100):
-    positions = units.goal_positions(M, M.pose('home')) if positions is None else positions
+    positions = ENC.goal_positions(M.pose('home')) if positions is None else positions
     return p.decode_frame(p.encode_torque_report(seq, positions, loads, latency_us, tick_hz))
 
 
@@ -34,7 +35,7 @@ def test_nothing_is_sent_before_the_first_report_then_goals_hold_present_positio
     assert c.tick(0.0) is None                 # not connected
     c.on_connected(0.0)
     assert c.tick(0.1) is None                 # connected, no report yet
-    present = units.goal_positions(M, M.pose('home')) + 3
+    present = ENC.goal_positions(M.pose('home')) + 3
     c.on_frames([report(0, present)], 0.2)
     assert np.array_equal(goals_of(c.tick(0.25)), present)
     assert c.seeded_from == 'torque report'
@@ -45,14 +46,14 @@ def test_seed_falls_back_to_home_without_reports():
     c.on_connected(0.0)
     assert c.tick(0.5) is None
     frame = c.tick(1.5)
-    assert np.array_equal(goals_of(frame), units.goal_positions(M, M.pose('home')))
+    assert np.array_equal(goals_of(frame), ENC.goal_positions(M.pose('home')))
     assert 'home' in c.seeded_from
 
 
 def test_servo_that_did_not_answer_is_seeded_from_home_and_keeps_last_state():
     c = core.BridgeCore(M)
     c.on_connected(0.0)
-    present = list(units.goal_positions(M, M.pose('home')) + 5)
+    present = list(ENC.goal_positions(M.pose('home')) + 5)
     present[PAN] = 0
     samples = c.on_frames([report(0, present)], 0.1)
     assert not samples[0].answered[PAN] and samples[0].answered.sum() == 9
@@ -66,13 +67,13 @@ def test_trajectory_streams_interpolated_goals_and_finishes():
     r = c.on_trajectory(['head_pan'], [1.0], [[0.5]], [], now_s=10.0)
     assert r.accepted
     mid = goals_of(c.tick(10.5))
-    want = units.goal_positions(M, np.where(np.arange(10) == PAN, 0.25, start))
+    want = ENC.goal_positions(np.where(np.arange(10) == PAN, 0.25, start))
     assert np.array_equal(mid, want)
     prog = c.trajectory_progress(10.5)
     assert prog['progress'] == pytest.approx(0.5) and not prog['done']
     assert prog['eta_s'] == pytest.approx(0.5)
     end = goals_of(c.tick(11.2))
-    assert end[PAN] == units.goal_positions(M, np.where(np.arange(10) == PAN, 0.5, start))[PAN]
+    assert end[PAN] == ENC.goal_positions(np.where(np.arange(10) == PAN, 0.5, start))[PAN]
     # every goal is out; 'done' waits for the servos to get there
     prog = c.trajectory_progress(11.3)
     assert prog['state'] == 'settling' and not prog['done'] and prog['progress'] == 1.0
@@ -83,7 +84,7 @@ def test_trajectory_streams_interpolated_goals_and_finishes():
 
 def test_settling_ends_when_the_servos_stop_or_time_is_up():
     c = ready_core(settle_still_s=0.25, settle_timeout_s=2.0)
-    start = units.goal_positions(M, M.pose('home'))
+    start = ENC.goal_positions(M.pose('home'))
     c.on_trajectory(['head_pan'], [0.5], [[0.5]], [], now_s=0.0)
     c.tick(0.6)
     assert c.traj_state == 'settling'
@@ -107,10 +108,10 @@ def test_moving_speed_follows_the_needed_joint_speed():
     c = ready_core(speed_margin=1.5, min_speed_rad_s=0.3)
     c.on_trajectory(['head_pan'], [1.0], [[1.0]], [], now_s=0.0)
     speed = p.decode_frame(c.tick(0.5)).speed
-    assert speed == units.speed_units(M, 1.5)       # 1 rad/s x 1.5
+    assert speed == ENC.speed_units(1.5)       # 1 rad/s x 1.5
     c = ready_core(moving_speed_rad_s=2.0)
     c.on_trajectory(['head_pan'], [1.0], [[1.0]], [], now_s=0.0)
-    assert p.decode_frame(c.tick(0.5)).speed == units.speed_units(M, 2.0)
+    assert p.decode_frame(c.tick(0.5)).speed == ENC.speed_units(2.0)
 
 
 def test_paper8_quantises_to_steps_of_four():
@@ -131,7 +132,7 @@ def test_commands_while_down_are_dropped_and_not_replayed():
     assert not r.accepted and 'link down' in r.errors[0]
     assert c.dropped_disconnected == 1
     c.on_connected(2.0)
-    here = units.goal_positions(M, M.pose('home'))
+    here = ENC.goal_positions(M.pose('home'))
     c.on_frames([report(5, here)], 2.1)
     frame = c.tick(2.2)
     assert np.array_equal(goals_of(frame), here)    # no stale motion resumed
@@ -209,10 +210,10 @@ def test_trajectory_may_start_at_the_reported_positions():
     # at the present position, which is not a jump
     c = ready_core(jump_tolerance_rad=0.02)
     i = NAMES.index('r_shoulder_frontal')
-    present = units.goal_positions(M, M.pose('home'))
+    present = ENC.goal_positions(M.pose('home'))
     present[i] -= 8                                   # 0.04 rad below the goal
     c.on_frames([report(1, present)], 0.1)
-    q_present = units.positions_to_rad(M, present)[i]
+    q_present = ENC.positions_to_rad(present)[i]
     r = c.on_trajectory(['r_shoulder_frontal'], [0.0, 1.0], [[q_present], [q_present + 0.1]],
                         [], now_s=0.2)
     assert r.accepted, r.errors

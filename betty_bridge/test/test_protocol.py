@@ -2,12 +2,9 @@
 import pathlib
 import random
 
-import numpy as np
 import pytest
 
 from betty_bridge import protocol as p
-from betty_bridge import units
-from betty_description import default
 
 VECTORS = pathlib.Path(__file__).resolve().parents[2] / 'firmware' / 'test' / 'vectors.txt'
 PAPER_FRAME = bytes([0xFF, 0x01, 0x19] + [0x82] * 10 + [0xD1])
@@ -136,50 +133,6 @@ def test_decoder_unknown_cmd_is_garbage_and_ff_ff_keeps_the_second_ff():
 def test_directions_do_not_mix():
     assert p.StreamDecoder(p.TO_PC).feed(PAPER_FRAME) == []
     assert p.StreamDecoder(p.TO_FIRMWARE).feed(_report()) == []
-
-
-# -- units through betty.yaml ----------------------------------------------------------------
-def test_goal_positions_clamp_to_limits_and_round_trip():
-    m = default()
-    q = m.pose('home')
-    pos = units.goal_positions(m, q)
-    assert np.allclose(units.positions_to_rad(m, pos), q, atol=m.dynamixel.position_unit_rad)
-    lim = m.limits_rad()
-    far = units.goal_positions(m, lim[:, 1] + 1.0)
-    assert np.array_equal(far, units.goal_positions(m, lim[:, 1]))
-    # mirrored left arm: raising the joint angle lowers the servo position
-    i = m.joint_names.index('l_elbow')
-    up = m.pose('home').copy()
-    up[i] += 0.1
-    assert units.goal_positions(m, up)[i] < pos[i]
-    with pytest.raises(ValueError, match='r_elbow'):
-        bad = q.copy()
-        bad[m.joint_names.index('r_elbow')] = float('inf')
-        units.goal_positions(m, bad)
-
-
-def test_effort_sign_and_scale():
-    m = default()
-    names = m.joint_names
-    loads = [0] * 10
-    r, left = names.index('r_elbow'), names.index('l_elbow')
-    loads[r] = 1023                      # CCW full load on a +1 joint: +stall torque
-    loads[left] = 1023                   # CCW on a mirrored joint: -stall torque
-    loads[0] = 512 | p.LOAD_CW_BIT       # CW on the head pan (AX-12): negative
-    tau = units.loads_to_effort_nm(m, loads)
-    assert tau[r] == pytest.approx(5.3)
-    assert tau[left] == pytest.approx(-5.3)
-    assert tau[0] == pytest.approx(-512 / 1023 * 1.5)
-    assert np.array_equal(units.effort_nm_to_loads(m, tau), loads)
-
-
-def test_speed_units_never_zero():
-    m = default()
-    assert units.speed_units(m, 0.0) == 1
-    assert units.speed_units(m, 1.0) == 87         # ceil(1 / 0.011624)
-    assert units.speed_units(m, 100.0) == 1023
-    with pytest.raises(ValueError, match='nan'):
-        units.speed_units(m, float('nan'))
 
 
 # -- the shared vectors file -----------------------------------------------------------------

@@ -8,6 +8,7 @@ import argparse
 import sys
 
 from betty_bringup import report
+from betty_bringup import track_analysis
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -56,7 +57,6 @@ def add_drum_parser(sub) -> None:
 
 
 def add_track_parser(sub) -> None:
-    from betty_bringup import track
     p = sub.add_parser('track', help='the head keeps a moving face in view (on the twin)')
     p.add_argument('photo', nargs='?', help='photo on the sitter board (default: bundled face)')
     p.add_argument('--out', default='out_track', help='output folder (default: out_track)')
@@ -68,9 +68,16 @@ def add_track_parser(sub) -> None:
     p.add_argument('--deadband-frac', type=float, default=0.02, dest='deadband_frac')
     p.add_argument('--max-rate-rad-s', type=float, default=1.0, dest='max_rate_rad_s')
     p.add_argument('--lost-timeout-s', type=float, default=2.0, dest='lost_timeout_s')
-    p.add_argument('--bound', type=float, default=track.SETTLE_BAND,
+    p.add_argument('--bound', type=float, default=track_analysis.SETTLE_BAND,
                    help='settled = centre error below this fraction of the image width')
     p.add_argument('--start-timeout-s', type=float, default=60.0, dest='start_timeout_s')
+
+
+# what each job writes, named on success (and for track also when no face was seen)
+WROTE = {'draw': lambda args: 'edges.png subject.png plan.svg drawing.png '
+                              + ('' if args.robot else 'render.png ') + 'report.json',
+         'track': lambda args: 'contact_sheet.png track_plot.png track.json',
+         'drum': lambda args: 'hits.json timing.png hits.wav'}
 
 
 def main(argv=None) -> int:
@@ -79,42 +86,17 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:
         return report.EXIT_BAD_ARGUMENTS if exc.code else 0
-    if args.command == 'draw':
-        if args.robot and not args.port:
-            print('betty draw: --robot needs --port (e.g. --port /dev/ttyUSB0)', file=sys.stderr)
-            return report.EXIT_BAD_ARGUMENTS
-        from betty_bringup import draw
-        try:
-            code, reason = draw.run(args)
-        except draw.StageFailed as exc:
-            code, reason = exc.code, str(exc)
-        print(f'betty draw: exit {code}: {reason}', file=sys.stderr)
-        if code == 0:
-            files = 'edges.png plan.svg drawing.png ' + ('' if args.robot else 'render.png ')
-            print(f'betty draw: wrote {args.out}/{files}report.json', file=sys.stderr)
-        return code
-    if args.command == 'track':
-        from betty_bringup import track
-        code, reason = track.run(args)
-        print(f'betty track: exit {code}: {reason}', file=sys.stderr)
-        if code in (0, 3):
-            print(f'betty track: wrote {args.out}/contact_sheet.png track_plot.png track.json',
-                  file=sys.stderr)
-        return code
-    if args.command == 'drum':
-        if args.robot and not args.port:
-            print('betty drum: --robot needs --port (e.g. --port /dev/ttyUSB0)', file=sys.stderr)
-            return report.EXIT_BAD_ARGUMENTS
-        from betty_bringup import drum
-        try:
-            code, reason = drum.run(args)
-        except drum.StageFailed as exc:
-            code, reason = exc.code, str(exc)
-        print(f'betty drum: exit {code}: {reason}', file=sys.stderr)
-        if code == 0:
-            print(f'betty drum: wrote {args.out}/hits.json timing.png hits.wav', file=sys.stderr)
-        return code
-    return report.EXIT_BAD_ARGUMENTS
+    name = args.command
+    if getattr(args, 'robot', False) and not args.port:
+        print(f'betty {name}: --robot needs --port (e.g. --port /dev/ttyUSB0)', file=sys.stderr)
+        return report.EXIT_BAD_ARGUMENTS
+    import importlib
+    code, reason = importlib.import_module(f'betty_bringup.{name}').run(args)
+    print(f'betty {name}: exit {code}: {reason}', file=sys.stderr)
+    if code == report.EXIT_DONE or (name == 'track' and code == report.EXIT_NOTHING):
+        print(f'betty {name}: wrote {args.out}/' + WROTE[name](args),
+              file=sys.stderr)
+    return code
 
 
 if __name__ == '__main__':

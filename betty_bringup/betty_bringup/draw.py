@@ -3,12 +3,11 @@
 Runs face_edge_node, path_planner_node, ik_node and sim_node (or bridge_node) as their own
 processes, as `ros2 run` would; sends the photo on /betty/face_image; follows the graph
 through its topics and /diagnostics; writes edges.png, plan.svg, drawing.png, render.png and
-report.json to the output folder. Exit codes: see report.EXIT_REASONS.
+report.json to the output folder. Exit codes: report.JOB_REASONS and COMMON_REASONS.
 """
 from __future__ import annotations
 
 import dataclasses
-import os
 import pathlib
 import time
 
@@ -16,8 +15,6 @@ import cv2
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Path
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
@@ -27,12 +24,12 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from betty_bringup import graph
 from betty_bringup import job
 from betty_bringup import report as rep
 from betty_bringup.job import StageFailed
 
 STAGES = ('start', 'face', 'plan', 'ik', 'execute', 'save')
+OUTPUTS = ('edges.png', 'subject.png', 'plan.svg', 'drawing.png', 'render.png', 'report.json')
 IK_WAIT_S = 10.0       # ik_node answers a path in well under a second
 IK_ASKS = 6
 START_WAIT_S = 8.0     # the hardware reports a trajectory it took within ~1 s
@@ -154,59 +151,35 @@ class DrawWatcher(Node):
             ('/joint_states', 'pub', hw)])
 
 
-def run(args) -> int:
-    """The whole job; returns the exit code (printed with its one-line reason by cli.py)."""
+def run(args) -> tuple:
+    """The whole job; -> (exit code, one-line reason), printed by cli.py."""
     from betty_vision import data as vision_data
+    from betty_vision import middleware
     image_path = pathlib.Path(args.image) if args.image else vision_data.path()
     photo = cv2.imread(str(image_path), cv2.IMREAD_COLOR)
     if photo is None:
-        raise StageFailed(rep.EXIT_BAD_ARGUMENTS, f'cannot read an image from {image_path}')
+        return rep.EXIT_BAD_ARGUMENTS, f'cannot read an image from {image_path}'
+    hardware = 'bridge' if args.robot else 'sim'
     out = pathlib.Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise StageFailed(rep.EXIT_BAD_ARGUMENTS, f'cannot create --out {out}: {exc}')
-    for stale in ('edges.png', 'subject.png', 'plan.svg', 'drawing.png', 'render.png',
-                  'report.json'):
-        (out / stale).unlink(missing_ok=True)
+    report = {'image': str(image_path), 'hardware': hardware, 'protocol': args.protocol,
+              'style': args.style, 'detail': args.detail}
+    timings = {}
+    report['stage_wall_s'] = timings
+    progress = job.Progress()
+    t0 = time.monotonic()
+
+    def body(watcher, procs):
+        code = _draw(args, watcher, procs, photo, out, report, timings, progress, t0)
+        return code, rep.exit_reason('draw', code)
 
     # Fast DDS moves camera-size images through shared memory only with a larger segment;
     # set before the nodes start so they and this process share it.
-    from betty_vision import middleware
-    middleware.configure_large_images()
-    os.environ.setdefault('MUJOCO_GL', 'egl')      # the twin renders offscreen
-    hardware = 'bridge' if args.robot else 'sim'
-    timings = {}
-    report = {'image': str(image_path), 'hardware': hardware, 'protocol': args.protocol,
-              'style': args.style, 'detail': args.detail}
-    progress = job.Progress()
-    t0 = time.monotonic()
-    procs = _start_nodes(args, out, hardware)
-    rclpy.init()
-    watcher = DrawWatcher(hardware)
-    code, reason = rep.EXIT_FAILED, ''
-    try:
-        code = _draw(args, watcher, procs, photo, out, report, timings, progress, t0)
-        reason = rep.EXIT_REASONS[code]
-    except StageFailed as exc:
-        code, reason = exc.code, str(exc)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code, reason = rep.EXIT_INTERRUPTED, rep.EXIT_REASONS[rep.EXIT_INTERRUPTED]
-    finally:
-        progress.done()
-        watcher.destroy_node()
-        rclpy.try_shutdown()
-        exit_codes = graph.stop_all(procs)
-        report['node_exit_codes'] = exit_codes
-        report['node_pids'] = {p.name: p.process.pid for p in procs}
-        report['stage_wall_s'] = timings
-        report['exit'] = {'code': code, 'reason': reason}
-        rep.write_report(out / 'report.json', report)
-    return code, reason
+    return job.run_job('draw', out, report, 'report.json', OUTPUTS, _node_specs(args, out,
+                       hardware), lambda: DrawWatcher(hardware), body, progress,
+                       before_start=middleware.configure_large_images)
 
 
-def _start_nodes(args, out, hardware):
-    logs = out / 'logs'
+def _node_specs(args, out, hardware) -> list:
     planner = {'svg_path': str(out / 'plan.svg'),
                'mode': 'dots' if args.style == 'dots' else 'strokes',
                'pixel_distance': DOTS_PIXEL_DISTANCE[args.detail]}
@@ -221,16 +194,37 @@ def _start_nodes(args, out, hardware):
     else:
         specs.append(('betty_bridge', 'bridge_node', {'port': args.port,
                                                       'protocol': args.protocol}))
-    procs = [graph.NodeProcess(pkg, name, params=params, log_dir=logs)
-             for pkg, name, params in specs]
-    for p in procs:
-        p.start()
-    return procs
+    return specs
+
+
+@dataclasses.dataclass
+class _Run:
+    """What the stages of one drawing share."""
+    args: object
+    w: DrawWatcher
+    procs: list
+    out: pathlib.Path
+    report: dict
+    timings: dict
+    progress: job.Progress
+    t0: float
 
 
 def _draw(args, w, procs, photo, out, report, timings, progress, t0):
-    from betty_vision import image_msg
-    seen = w.seen
+    """The stages in order; -> rep.EXIT_DRAWN, or StageFailed with the stage's exit code."""
+    r = _Run(args, w, procs, out, report, timings, progress, t0)
+    _stage_start(r)
+    t_photo = _stage_face(r, photo)
+    _stage_plan(r)
+    duration_s = _stage_ik(r, t_photo)
+    _stage_execute(r, duration_s)
+    _stage_save(r, duration_s)
+    return rep.EXIT_DRAWN
+
+
+def _stage_start(r):
+    """Every node up and matched."""
+    args, w, procs, timings, progress = r.args, r.w, r.procs, r.timings, r.progress
     progress.show('start', 0.0)
     # the photo goes out once, best effort: face_edge_node must have matched this publisher
     if not job.spin_until(w, lambda: not w.endpoints_missing()
@@ -242,9 +236,14 @@ def _draw(args, w, procs, photo, out, report, timings, progress, t0):
     # have matched each other yet, and a reliable volatile message sent before that is lost.
     settle_until = time.monotonic() + args.discovery_settle_s
     job.spin_until(w, lambda: time.monotonic() > settle_until, args.discovery_settle_s + 1, procs)
-    timings['start'] = time.monotonic() - t0
+    timings['start'] = time.monotonic() - r.t0
 
-    # -- face: one photo triggers one drawing ------------------------------------------------
+
+def _stage_face(r, photo) -> float:
+    """One photo triggers one drawing: -> the wall time it was sent."""
+    from betty_vision import image_msg
+    w, procs, out, report, timings, progress = r.w, r.procs, r.out, r.report, r.timings, r.progress
+    seen = w.seen
     msg = image_msg.fill_message(Image(), photo, 'bgr8')
     msg.header.frame_id = 'camera'
     t_photo = time.monotonic()
@@ -262,8 +261,13 @@ def _draw(args, w, procs, photo, out, report, timings, progress, t0):
     job.spin_until(w, lambda: seen.subject is not None, 2.0, procs)
     if seen.subject is not None:
         cv2.imwrite(str(out / 'subject.png'), seen.subject.astype(np.uint8) * 255)
+    return t_photo
 
-    # -- plan -----------------------------------------------------------------------------
+
+def _stage_plan(r):
+    """The planner's path, not empty."""
+    w, procs, timings, progress = r.w, r.procs, r.timings, r.progress
+    seen = w.seen
     progress.show('plan', 0.0)
     if not job.spin_until(w, lambda: seen.path is not None, 30.0, procs):
         raise StageFailed(rep.EXIT_FAILED, 'path_planner_node sent no plan within 30 s')
@@ -271,7 +275,11 @@ def _draw(args, w, procs, photo, out, report, timings, progress, t0):
     if not seen.path.poses:
         raise StageFailed(rep.EXIT_FAILED, 'the edge image gave an empty plan: nothing to draw')
 
-    # -- ik -------------------------------------------------------------------------------
+
+def _stage_ik(r, t_photo) -> float:
+    """ik_node's trajectory for the path: -> its duration [s]."""
+    w, procs, report, timings, progress = r.w, r.procs, r.report, r.timings, r.progress
+    seen = w.seen
     progress.show('ik', 0.0)
     # under load ik_node may not have matched the planner yet when the path goes out (it
     # then reaches this node only): unanswered, it is sent again
@@ -292,8 +300,14 @@ def _draw(args, w, procs, photo, out, report, timings, progress, t0):
     timings['ik'] = seen.trajectory_t - seen.path_t
     timings['photo_to_trajectory'] = seen.trajectory_t - t_photo
     duration_s = _duration_s(seen.trajectory)
+    return duration_s
 
-    # -- execute --------------------------------------------------------------------------
+
+def _stage_execute(r, duration_s):
+    """The hardware runs the trajectory to its end."""
+    args, w, procs, report, timings, progress = (r.args, r.w, r.procs,
+                                                 r.report, r.timings, r.progress)
+    seen = w.seen
     t_exec = time.monotonic()
     link_lost = {'since': None}
     ask_hw = job.AskAgain(lambda: w.traj_pub.publish(seen.trajectory), START_WAIT_S,
@@ -334,16 +348,20 @@ def _draw(args, w, procs, photo, out, report, timings, progress, t0):
     timings['execute'] = time.monotonic() - t_exec
     report['sent_again']['trajectory'] = ask_hw.sent - 1
 
-    # -- save -----------------------------------------------------------------------------
+
+def _stage_save(r, duration_s):
+    """The twin saves its sheet; the report is filled in."""
+    args, w, procs, out, report, timings, progress = (r.args, r.w, r.procs,
+                                                      r.out, r.report, r.timings, r.progress)
+    seen = w.seen
     t_save = time.monotonic()
     progress.show('save', 0.0)
     if w.hardware == 'sim':
         _call_save(w, procs)
     timings['save'] = time.monotonic() - t_save
-    timings['total'] = time.monotonic() - t0
+    timings['total'] = time.monotonic() - r.t0
     _fill_report(report, seen, out, duration_s, args)
     progress.show('save', 1.0)
-    return rep.EXIT_DRAWN
 
 
 def _duration_s(trajectory) -> float:

@@ -144,3 +144,73 @@ class Progress:
     def done(self):
         if self.tty:
             self.stream.write('\n')
+
+
+class Terminated(Exception):
+    """SIGTERM arrived: the job stops its nodes and exits 143."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+def run_job(name: str, out, report: dict, report_file: str, stale, node_specs, make_watcher,
+            body, progress: Progress | None = None, before_start=None) -> tuple:
+    """The skeleton of every `betty` job; -> (exit code, one-line reason).
+
+    name: 'draw', 'drum' or 'track' (the exit-code reasons, rep.exit_reason);
+    out: the output folder (created; the `stale` files of an earlier run removed);
+    node_specs: [(package, executable, {parameter: value})], each started as its own process
+    as `ros2 run` would, logs in out/logs; make_watcher(): the job's own rclpy node;
+    body(watcher, procs) -> (code, reason), may raise StageFailed.
+    Ctrl-C (130), SIGTERM (143) and an external shutdown end the body; every node started
+    is stopped, and `report` (with exit, node exit codes, wall time) is written to
+    out/report_file, whatever happened.
+    """
+    import os
+    import signal
+
+    from rclpy.executors import ExternalShutdownException
+
+    from betty_bringup import graph
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        return rep.EXIT_BAD_ARGUMENTS, f'cannot create --out {out}: {exc}'
+    for stale_name in stale:
+        (out / stale_name).unlink(missing_ok=True)
+    if before_start is not None:
+        before_start()
+    os.environ.setdefault('MUJOCO_GL', 'egl')       # the twin renders offscreen
+    t0 = time.monotonic()
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    procs = [graph.NodeProcess(pkg, exe, params=params, log_dir=out / 'logs')
+             for pkg, exe, params in node_specs]
+    watcher = None
+    code, reason = rep.EXIT_FAILED, 'not run'
+    try:
+        for p in procs:
+            p.start()
+        rclpy.init()
+        watcher = make_watcher()
+        code, reason = body(watcher, procs)
+    except StageFailed as exc:
+        code, reason = exc.code, str(exc)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code, reason = rep.EXIT_INTERRUPTED, rep.exit_reason(name, rep.EXIT_INTERRUPTED)
+    except Terminated:
+        code, reason = rep.EXIT_TERMINATED, rep.exit_reason(name, rep.EXIT_TERMINATED)
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)   # clean-up is not interrupted
+        if progress is not None:
+            progress.done()
+        if watcher is not None:
+            watcher.destroy_node()
+        rclpy.try_shutdown()
+        report['node_exit_codes'] = graph.stop_all(procs)
+        report['node_pids'] = {p.name: p.process.pid for p in procs if p.process is not None}
+        report['wall_s'] = time.monotonic() - t0
+        report['exit'] = {'code': code, 'reason': reason}
+        rep.write_report(out / report_file, report)
+        signal.signal(signal.SIGTERM, previous)
+    return code, reason

@@ -12,21 +12,38 @@ import numpy as np
 
 from betty_description import commands
 
-EXIT_DRAWN = 0
-EXIT_BAD_ARGUMENTS = 2
-EXIT_NO_FACE = 3
-EXIT_LINK_FAILURE = 4
+# One exit-code table for every job (draw, drum, track): 0 done, 3 "nothing to do" (no face,
+# an unplayable pattern, no face seen), the rest the same for all.
+EXIT_DONE = 0
 EXIT_FAILED = 1           # anything else: a node died or a stage timed out
+EXIT_BAD_ARGUMENTS = 2
+EXIT_NOTHING = 3          # the input gives nothing to do: nothing moved
+EXIT_LINK_FAILURE = 4
 EXIT_INTERRUPTED = 130    # Ctrl-C (128 + SIGINT, the shell's convention)
+EXIT_TERMINATED = 143     # SIGTERM (128 + 15)
+EXIT_DRAWN = EXIT_PLAYED = EXIT_TRACKED = EXIT_DONE
+EXIT_NO_FACE = EXIT_UNPLAYABLE = EXIT_NOTHING
 
-EXIT_REASONS = {
-    EXIT_DRAWN: 'drawn',
-    EXIT_BAD_ARGUMENTS: 'bad arguments or unreadable file',
-    EXIT_NO_FACE: 'no face found (nothing drawn)',
-    EXIT_LINK_FAILURE: 'robot link failure',
+COMMON_REASONS = {
     EXIT_FAILED: 'failed',
+    EXIT_BAD_ARGUMENTS: 'bad arguments or unreadable file',
+    EXIT_LINK_FAILURE: 'robot link failure',
     EXIT_INTERRUPTED: 'interrupted (Ctrl-C): every node stopped',
+    EXIT_TERMINATED: 'terminated (SIGTERM): every node stopped',
 }
+JOB_REASONS = {
+    'draw': {EXIT_DONE: 'drawn', EXIT_NOTHING: 'no face found (nothing drawn)'},
+    'drum': {EXIT_DONE: 'played',
+             EXIT_NOTHING: 'notes too close together for the arm that must play them: '
+                           'nothing played'},
+    'track': {EXIT_DONE: 'tracked: the face settled in view',
+              EXIT_NOTHING: 'no face seen: the head stayed still'},
+}
+
+
+def exit_reason(job: str, code: int) -> str:
+    """The one-line meaning of a job's exit code."""
+    return JOB_REASONS[job].get(code) or COMMON_REASONS.get(code, f'exit code {code}')
 
 
 def progress_line(stage: str, fraction: float, eta_s: float | None, width: int = 30) -> str:

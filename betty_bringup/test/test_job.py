@@ -129,3 +129,55 @@ def test_link_up_reads_the_connected_value_in_any_of_its_forms():
     assert job.link_up({}) and job.link_up({'connected': 1.0})
     assert job.link_up({'connected': 'True'})
     assert not any(job.link_up({'connected': v}) for v in (0.0, 'False', 'false'))
+
+
+RUN_JOB = '''
+import json, os, pathlib, signal, sys
+import rclpy
+from betty_bringup import job
+from betty_bringup import report as rep
+out = pathlib.Path(sys.argv[1])
+how = sys.argv[2]
+
+def body(watcher, procs):
+    assert watcher.get_name() == 'job_watcher'
+    if how == 'interrupt':
+        raise KeyboardInterrupt
+    if how == 'sigterm':
+        os.kill(os.getpid(), signal.SIGTERM)
+    if how == 'stage':
+        raise job.StageFailed(rep.EXIT_NOTHING, 'nothing to do here')
+    return rep.EXIT_DONE, 'done'
+
+(out / 'old.json').write_text('stale')
+code, reason = job.run_job('draw', out, {'mine': 1}, 'r.json', ['old.json'], [],
+                           lambda: rclpy.create_node('job_watcher'), body)
+print(json.dumps([code, reason]))
+'''
+
+
+@pytest.mark.parametrize('how, code', [('done', 0), ('stage', 3), ('interrupt', 130),
+                                       ('sigterm', 143)])
+def test_run_job_ends_every_way_with_its_code_and_a_report(tmp_path, how, code):
+    import json
+    import subprocess
+    import sys
+    out = tmp_path / 'out'
+    out.mkdir()
+    result = subprocess.run([sys.executable, '-c', RUN_JOB, str(out), how], capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    got_code, reason = json.loads(result.stdout.strip().splitlines()[-1])
+    assert got_code == code and reason
+    report = json.loads((out / 'r.json').read_text())
+    assert report['mine'] == 1 and report['exit'] == {'code': code, 'reason': reason}
+    assert not (out / 'old.json').exists()
+    if code in (130, 143):
+        assert reason == rep.exit_reason('draw', code)
+
+
+def test_run_job_refuses_an_output_folder_it_cannot_make(tmp_path):
+    blocker = tmp_path / 'file'
+    blocker.write_text('x')
+    code, reason = job.run_job('drum', blocker / 'sub', {}, 'r.json', [], [], None, None)
+    assert code == rep.EXIT_BAD_ARGUMENTS and 'cannot create --out' in reason

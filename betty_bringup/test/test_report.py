@@ -81,10 +81,13 @@ def test_report_json_is_strict_json(tmp_path):
     assert data == {'chamfer_mm': None, 'n': 3, 'xs': [0.5, None]}
 
 
-def test_every_exit_code_has_a_reason():
-    for code in (rep.EXIT_DRAWN, rep.EXIT_FAILED, rep.EXIT_BAD_ARGUMENTS, rep.EXIT_NO_FACE,
-                 rep.EXIT_LINK_FAILURE, rep.EXIT_INTERRUPTED):
-        assert rep.EXIT_REASONS[code]
+def test_every_exit_code_of_every_job_has_a_reason():
+    codes = (rep.EXIT_DONE, rep.EXIT_FAILED, rep.EXIT_BAD_ARGUMENTS, rep.EXIT_NOTHING,
+             rep.EXIT_LINK_FAILURE, rep.EXIT_INTERRUPTED, rep.EXIT_TERMINATED)
+    for job_name in ('draw', 'drum', 'track'):
+        reasons = [rep.exit_reason(job_name, code) for code in codes]
+        assert all(reasons) and len(set(reasons)) == len(codes)
+    assert rep.exit_reason('draw', 0) == 'drawn' and rep.exit_reason('drum', 0) == 'played'
 
 
 def test_ink_from_joint_samples_follows_the_pen_on_the_sheet():

@@ -1,10 +1,10 @@
 """What every command must satisfy before a servo sees it, and how it reaches the servo.
 
 Pure: numpy only (no rclpy). The one implementation of the command path for both ends of
-it: betty_bridge (bridge_node -> serial link -> firmware -> servos, betty_bridge.trajectory
-re-exports the checks) and betty_sim (the twin, which stands in for all of those: its
-betty_sim.commands adapts these functions to its BridgeSettings). A command takes the same
-path through either, so the twin moves as the robot would.
+it: betty_bridge (bridge_node -> serial link -> firmware -> servos) and betty_sim (the twin,
+which stands in for all of those). Both take the same parameters, `command_params.PARAMETERS`,
+and the same conversion between SI and servo units, `Encoder`. A command takes the same path
+through either, so the twin moves as the robot would.
 
 1. Checking. Unknown or repeated joint names, sizes that do not match, non-finite numbers and
    times that do not increase reject the message whole under either policy: they have no
@@ -27,17 +27,18 @@ path through either, so the twin moves as the robot would.
    servos. A fixed speed > 0 overrides; else, following a trajectory, the fastest joint
    velocity needed now x a margin, at least a minimum; for a direct command its largest
    |velocity|, else a default. Always within (0, the slowest servo's max speed].
-4. Quantisation (`Encoder.quantise`; `link_positions`, `link_speed` on servo units): goal
+4. Units and quantisation (`Encoder`; `link_positions`, `link_speed` on servo units): goal
    [rad] -> clamp to the joint limits -> Dynamixel position (rounded to nearest, 0..1023);
-   speed -> Moving Speed units (rounded up, never 0 for a speed > 0). `paper8` (the 14-byte
-   frame) carries value / 4 rounded half up and clamped to 0..0xFE, as betty_bridge.protocol
-   encodes it, so positions move in steps of 4 units and so does the speed (never 0);
-   `full10` carries the servo's own 0.29 deg unit. Then the firmware's clamp to the
-   compiled-in joint limits, and back to radians.
+   speed -> Moving Speed units (rounded up, never 0 for a speed > 0); Present Position and
+   Present Load back to rad and N*m. `paper8` (the 14-byte frame) carries value / 4 rounded
+   half up and clamped to 0..0xFE, as betty_bridge.protocol encodes it, so positions move in
+   steps of 4 units and so does the speed (never 0); `full10` (25 bytes) carries the servo's
+   own 0.29 deg unit. Then the firmware's clamp to the compiled-in joint limits, and back to
+   radians (`Encoder.quantise`, what the twin's servos get).
 
 Where the bridge's and the twin's former copies differed, this module does:
 * Arguments, not a settings object: `on_invalid`, `jump_tolerance_rad`,
-  `default_speed_rad_s` (the bridge's signatures); each side keeps its own parameter set.
+  `default_speed_rad_s` (the bridge's signatures), from the one parameter table.
 * Results are `Checked(value, fixes)`, a named tuple: `.value` / `.fixes` (the bridge's
   use) and `traj, fixes = ...` (the twin's) both work.
 * `Trajectory.joint_indices`, the joints the message named (the bridge's settle check uses
@@ -65,6 +66,9 @@ MIN_SPEED_RAD_S = 1e-6    # the slowest Moving Speed asked for (it encodes as on
 POSITION_MAX = 1023       # Goal Position and Moving Speed register range
 SPEED_MAX = 1023
 PAPER8_BYTE_MAX = 0xFE    # 0xFF only ever starts a frame
+LOAD_CW_BIT = 1 << 10     # Present Load bit 10: direction CW
+LOAD_MAGNITUDE_MASK = 0x3FF
+SYNC_WRITE_BYTES = {'paper8': 14, 'full10': 25}   # frame length per protocol, FF and CK included
 
 
 class InvalidCommand(ValueError):
@@ -399,18 +403,89 @@ def link_speed(speed_rad_s: float, speed_unit_rad_s: float, protocol: str) -> in
     return speed
 
 
+def frame_bytes(protocol: str) -> int:
+    """Length of one SYNC_WRITE frame of `protocol` [bytes], header and checksum included."""
+    check_protocol(protocol)
+    return SYNC_WRITE_BYTES[protocol]
+
+
 class Encoder:
-    """The protocol's encoding and the firmware's clamp for one robot (arrays precomputed)."""
+    """SI <-> Dynamixel units for one robot (servo-ID order, arrays precomputed).
+
+    The one conversion of both ends: the bridge builds its frames with `goal_positions` and
+    `speed_units` and reads the torque reports with `positions_to_rad` and `effort_nm`; the
+    twin applies what `quantise` says the servos get. Effort sign: Present Load bits 0-9 are
+    the magnitude (load_unit_fraction of the stall torque per unit), bit 10 the direction,
+    1 = CW; a position rises when the horn turns CCW, so in servo units the load is
+    -magnitude with bit 10 set, and the joint's `direction` carries that to the joint:
+    effort_nm = direction * (-1 if bit 10 else +1) * magnitude * load_unit_fraction * stall,
+    positive toward increasing joint angle (the sensor_msgs/JointState convention).
+    """
 
     def __init__(self, model):
         js = model.joints
+        self.joint_names = list(model.joint_names)
         self.direction = np.array([j.direction for j in js], dtype=float)
         self.offset_rad = np.array([j.zero_offset_rad for j in js])
         self.unit_rad = model.dynamixel.position_unit_rad
         self.center = model.dynamixel.center
         self.speed_unit_rad_s = model.dynamixel.speed_unit_rad_s
+        self.load_unit_nm = model.dynamixel.load_unit_fraction * model.stall_torques_nm()
         lim = model.limits_rad()
         self.lo, self.hi = lim[:, 0].copy(), lim[:, 1].copy()
+
+    def _units(self, q_rad) -> np.ndarray:
+        """(..., 10) angles [rad] -> (..., 10) positions [units], unrounded, unclamped."""
+        return self.center + self.direction * (q_rad - self.offset_rad) / self.unit_rad
+
+    def positions_to_rad(self, positions) -> np.ndarray:
+        """(..., 10) servo positions [units] -> (..., 10) joint angles [rad]."""
+        p = np.asarray(positions, dtype=float)
+        return self.offset_rad + self.direction * (p - self.center) * self.unit_rad
+
+    def goal_positions(self, q_rad) -> np.ndarray:
+        """(10,) joint angles [rad] -> (10,) int Goal Positions 0..1023 (full resolution).
+
+        Each angle is clamped to its joint limits, converted, rounded to nearest and clipped
+        to the register range. ValueError for a wrong shape or a non-finite angle (naming
+        the joint).
+        """
+        q = np.asarray(q_rad, dtype=float)
+        if q.shape != self.lo.shape:
+            raise ValueError(f'expected {self.lo.size} joint angles, got shape {q.shape}')
+        bad = ~np.isfinite(q)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise ValueError(f'joint {self.joint_names[i]}: angle must be finite, got {q[i]!r}')
+        q = np.minimum(np.maximum(q, self.lo), self.hi)
+        return link_positions(self._units(q), 'full10').astype(int)
+
+    def speed_units(self, speed_rad_s) -> int:
+        """A requested speed [rad/s] -> Moving Speed register 1..1023 (rounded up).
+
+        Never 0, which a Dynamixel reads as "no limit": the slowest is one unit.
+        """
+        v = float(speed_rad_s)
+        if not (math.isfinite(v) and v >= 0):
+            raise ValueError(f'speed must be finite and >= 0 rad/s, got {speed_rad_s!r}')
+        return max(link_speed(v, self.speed_unit_rad_s, 'full10'), 1)
+
+    def speed_rad_s(self, units: int) -> float:
+        """Moving Speed register -> speed [rad/s] (0 = no limit, returned as inf)."""
+        return math.inf if units == 0 else units * self.speed_unit_rad_s
+
+    def effort_nm(self, loads) -> np.ndarray:
+        """(..., 10) raw Present Load registers -> (..., 10) joint efforts [N*m]."""
+        raw = np.asarray(loads, dtype=np.int64)
+        magnitude = (raw & LOAD_MAGNITUDE_MASK).astype(float)
+        servo_sign = np.where(raw & LOAD_CW_BIT, -1.0, 1.0)
+        return self.direction * servo_sign * magnitude * self.load_unit_nm
+
+    def loads(self, effort_nm) -> np.ndarray:
+        """Inverse of `effort_nm` (rounded, saturated): for tests and tools."""
+        servo = self.direction * np.asarray(effort_nm, dtype=float) / self.load_unit_nm
+        magnitude = np.clip(np.rint(np.abs(servo)), 0, LOAD_MAGNITUDE_MASK).astype(int)
+        return np.where(servo < 0, magnitude | LOAD_CW_BIT, magnitude)
 
     def quantise(self, protocol: str, q_goal_rad, speed_rad_s: float):
         """Goals [rad] and speed [rad/s] as the servos receive them through `protocol`.
@@ -419,14 +494,11 @@ class Encoder:
         (10,) goal positions [units], Moving Speed [units]). A speed <= 0 is register 0.
         """
         q = np.minimum(np.maximum(np.asarray(q_goal_rad, dtype=float), self.lo), self.hi)
-        pos = link_positions(self.center + self.direction * (q - self.offset_rad) / self.unit_rad,
-                             protocol)
+        pos = link_positions(self._units(q), protocol)
         speed = link_speed(speed_rad_s, self.speed_unit_rad_s, protocol)
         # the firmware clamps goals to the compiled-in joint limits
-        q_applied = self.offset_rad + self.direction * (pos - self.center) * self.unit_rad
-        q_applied = np.minimum(np.maximum(q_applied, self.lo), self.hi)
-        speed_applied = math.inf if speed == 0 else speed * self.speed_unit_rad_s
-        return q_applied, speed_applied, pos.astype(int), speed
+        q_applied = np.minimum(np.maximum(self.positions_to_rad(pos), self.lo), self.hi)
+        return q_applied, self.speed_rad_s(speed), pos.astype(int), speed
 
 
 def quantise(model, protocol: str, q_goal_rad, speed_rad_s: float):

@@ -1,6 +1,6 @@
 """MJCF of Betty (robot file + scene file), generated from betty.yaml; never kept by hand.
 
-Two documents, both strings built here from the robot table:
+Two documents, both built here as ``xml.etree.ElementTree`` trees from the robot table:
 
 * `robot_xml(m)` -> ``betty.xml``: the robot. Bodies are the DH frames of paper Table 2
   composed with T_R / T_L: the body of joint i has the frame F_(i-1) of the DH chain, its hinge
@@ -10,6 +10,12 @@ Two documents, both strings built here from the robot table:
 * `scene_xml(m)` -> ``scene.xml``: includes ``betty.xml`` and adds the floor, the table, the
   horizontal drawing board (betty.yaml `board`), the sheet (the drawing area, a textured plane
   the twin paints its ink into), light and an overview camera.
+
+Every length and pose comes from betty.yaml: `body` (links, pen, stand, `body.head`),
+`servo_models.*.case_size_m` (servo boxes), `camera` (the head camera's pose), `twin` (the
+twin's physics numbers and, under `twin.scene`, floor, table, sheet, cameras and lights) and
+`sitter`. What stays here is what is not geometry: colours, texture sizes, and the axes that
+tie a texture's rows and columns to the sheet raster and the sitter's photo.
 
 Loading: `load_model()` compiles both on the fly with ``mujoco.MjModel.from_xml_string`` (the
 robot file is handed to MuJoCo as an in-memory asset, so nothing is written to disk and
@@ -29,12 +35,17 @@ from __future__ import annotations
 import math
 import pathlib
 import sys
-from xml.sax.saxutils import quoteattr
+import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from betty_description.model import ARMS
 from betty_description.model import ModelError
 from betty_description.model import RobotModel
+from betty_description.model import _get
+from betty_description.model import _num
+from betty_description.model import _pos
+from betty_description.model import _vec
 from betty_description.model import default
 
 ROBOT_FILE = 'betty.xml'
@@ -45,15 +56,45 @@ ARM_LINKS = ('shoulder', 'upper_arm', 'forearm')
 HEAD_LINKS = {'head_pan': 'neck', 'head_tilt': 'head_tilt_link', 'head_swing': 'head',
               'mouth': 'jaw'}
 
-# Servo case sizes [m] (Robotis manuals), for the visual boxes.
-SERVO_BOX_M = {'AX-12': (0.032, 0.050, 0.040), 'RX-64': (0.0402, 0.0611, 0.041)}
-
 SHEET_TEXTURE = 'sheet_texture'
 SHEET_GEOM = 'sheet'
 SITTER_BODY = 'sitter'
 SITTER_TEXTURE = 'sitter_texture'
+DRUM_PAD_PREFIX = 'pad_'
+
+GRAVITY_M_S2 = 9.81
+GENERATED = '<!-- Generated from betty.yaml by betty_description/mjcf.py: do not edit. -->'
+
+# Plane axes: the sheet faces up with plane x = +x, plane y = -z (so texture row 0, the
+# plane's +y edge, is the drawing area's first image row); the sitter's photo faces the
+# robot (-x) with plane x = +z (image right) and plane y = +y (image up).
+SHEET_XYAXES = (1, 0, 0, 0, 0, -1)
+PHOTO_XYAXES = (0, 0, 1, 0, 1, 0)
+FLOOR_GRID_M = 0.1          # a plane's third size: the spacing of its rendered grid lines
+PLANE_GRID_M = 0.01
+MIN_RISER_M = 1e-4          # a pad less than this above the table gets no riser
+OFFSCREEN_MIN_PX = (1280, 960)
+
+ROBOT_MATERIALS = {
+    'torso': {'rgba': '0.55 0.57 0.62 1'},
+    'bracket': {'rgba': '0.78 0.78 0.8 1', 'specular': '0.5'},
+    'servo': {'rgba': '0.12 0.12 0.13 1'},
+    'head': {'rgba': '0.25 0.45 0.75 1'},
+    'eye': {'rgba': '0.95 0.95 0.95 1'},
+    'pen': {'rgba': '0.1 0.2 0.8 1'},
+    'nib': {'rgba': '0.05 0.05 0.05 1'},
+}
+SCENE_MATERIALS = {
+    'floor': {'texture': 'floor_grid', 'texrepeat': '8 8', 'reflectance': '0.1'},
+    'table': {'rgba': '0.55 0.4 0.28 1'},
+    'board': {'rgba': '0.85 0.8 0.7 1'},
+}
+_PAD_RGBA = ('0.75 0.15 0.15 1', '0.15 0.35 0.8 1', '0.85 0.7 0.1 1', '0.15 0.6 0.25 1')
+_NO_CONTACT = {'contype': 0, 'conaffinity': 0}
+_CONTACT = {'contype': 1, 'conaffinity': 1}
 
 
+# -- the yaml sections only the MJCF reads --------------------------------------------------
 def _twin(m: RobotModel) -> dict:
     """The validated `twin` section of betty.yaml."""
     node = m.raw.get('twin')
@@ -70,7 +111,7 @@ def _twin(m: RobotModel) -> dict:
 
     twin = {k: num(node, k, 'twin') for k in ('timestep_s', 'bridge_rate_hz', 'pen_friction',
                                               'pen_tip_radius_m', 'ink_tolerance_m',
-                                              'sheet_px_per_mm')}
+                                              'sheet_px_per_mm', 'hand_site_radius_m')}
     if twin['timestep_s'] <= 0:
         raise ModelError(f"twin.timestep_s: must be > 0, got {twin['timestep_s']}")
     classes = node.get('servo_classes')
@@ -91,6 +132,51 @@ def _twin(m: RobotModel) -> dict:
                             for k in ('torso', 'head', 'shoulder_bracket', 'upper_arm',
                                       'forearm', 'pen')}
     return twin
+
+
+def _servo_boxes(m: RobotModel) -> dict:
+    """{servo model: (3,) case size [m]} from `servo_models.<name>.case_size_m`."""
+    models = _get(m.raw, 'servo_models', 'betty')
+    return {name: _vec(_get(models, name, 'servo_models'), 'case_size_m',
+                       f'servo_models.{name}') for name in m.servo_models}
+
+
+def _body_shapes(m: RobotModel) -> dict:
+    """The `body` entries of the MJCF's visual shapes (`body.head`, stand, nib) and the head
+    camera's pose in frame head (`camera`), validated."""
+    body = m.body
+    out = {k: _pos(body, k, 'body') for k in ('pen_nib_length_m', 'pen_nib_radius_m',
+                                              'stand_radius_m', 'stand_length_m')}
+    head = _get(body, 'head', 'body')
+    out.update({k: _pos(head, k, 'body.head') for k in (
+        'neck_radius_m', 'neck_top_below_tilt_m', 'tilt_servo_below_tilt_m', 'eye_radius_m')})
+    out.update({k: _vec(head, k, 'body.head') for k in (
+        'box_center_m', 'box_size_m', 'eye_center_m', 'jaw_hinge_m', 'jaw_box_center_m',
+        'jaw_box_size_m')})
+    camera = _get(m.raw, 'camera', 'betty')
+    out['camera_pos_m'] = _vec(camera, 'pos_in_head_m', 'camera')
+    out['camera_xyaxes'] = _vec(camera, 'xyaxes_in_head', 'camera', n=6)
+    return out
+
+
+def _scene_numbers(m: RobotModel) -> dict:
+    """The validated `twin.scene` section (floor, table, sheet, cameras, lights)."""
+    node = _get(_get(m.raw, 'twin', 'betty'), 'scene', 'twin')
+    p = 'twin.scene'
+    out = {k: _pos(node, k, p) for k in (
+        'floor_half_size_m', 'table_thickness_m', 'table_gap_m', 'table_margin_front_m',
+        'table_margin_side_m', 'sheet_lift_m', 'sheet_camera_height_m', 'sheet_camera_margin',
+        'drum_riser_radius_fraction')}
+    out.update({k: _num(node, k, p) for k in (
+        'floor_y_m', 'viewer_azimuth_rad', 'viewer_elevation_rad')})
+    cam = _get(node, 'overview_camera', p)
+    out['overview_camera'] = {'pos_m': _vec(cam, 'pos_m', f'{p}.overview_camera'),
+                              'target_m': _vec(cam, 'target_m', f'{p}.overview_camera'),
+                              'fovy_rad': _pos(cam, 'fovy_rad', f'{p}.overview_camera')}
+    for light in ('key_light', 'fill_light'):
+        lp = _get(node, light, p)
+        out[light] = {k: _vec(lp, k, f'{p}.{light}') for k in ('pos_m', 'dir')}
+    return out
 
 
 def servo_class_numbers(m: RobotModel | None = None) -> dict:
@@ -119,6 +205,7 @@ def servo_class_numbers(m: RobotModel | None = None) -> dict:
     return out
 
 
+# -- element building ---------------------------------------------------------------------
 def _f(x) -> str:
     """A number as MJCF text: repr precision (round trip exact)."""
     x = float(x)
@@ -127,207 +214,248 @@ def _f(x) -> str:
     return repr(x)
 
 
-def _v(values) -> str:
-    return ' '.join(_f(v) for v in values)
+def _text(value) -> str:
+    """An attribute value as MJCF text: strings as they are, integers as integers, floats
+    by _f, vectors element by element."""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        return _f(value)
+    return ' '.join(_text(v) for v in value)
+
+
+def _el(parent: ET.Element, tag: str, **attrs) -> ET.Element:
+    """A child element; None attributes are left out, `class_` is written ``class``."""
+    return ET.SubElement(parent, tag, {k.rstrip('_'): _text(v) for k, v in attrs.items()
+                                       if v is not None})
+
+
+def _document(root: ET.Element) -> str:
+    ET.indent(root, space='  ')
+    return f'{GENERATED}\n{ET.tostring(root, encoding="unicode")}\n'
+
+
+def _visual(parent, name, material, mass=None, **shape) -> ET.Element:
+    return _el(parent, 'geom', name=name, **shape, mass=mass, material=material,
+               class_='visual')
+
+
+def _collision(parent, name, **shape) -> ET.Element:
+    return _el(parent, 'geom', name=name, **shape, class_='collision')
+
+
+def _solid(parent, name, material, mass=None, **shape):
+    """`name`_visual and `name`_collision of one shape."""
+    _visual(parent, f'{name}_visual', material, mass, **shape)
+    _collision(parent, f'{name}_collision', **shape)
+
+
+def _hinge(parent, m: RobotModel, name: str, axis) -> ET.Element:
+    """The hinge of joint `name` about `axis`, its range and its servo model's class."""
+    jt = m.joint(name)
+    return _el(parent, 'joint', name=name, axis=axis, range=(jt.min_rad, jt.max_rad),
+               class_=jt.model.name)
+
+
+def _half(size) -> np.ndarray:
+    return 0.5 * np.asarray(size, dtype=float)
 
 
 def _quat_rx(alpha_rad: float) -> tuple:
     return (math.cos(0.5 * alpha_rad), math.sin(0.5 * alpha_rad), 0.0, 0.0)
 
 
-def _attrs(**kw) -> str:
-    return ' '.join(f'{k}={quoteattr(str(v))}' for k, v in kw.items() if v is not None)
+# -- the robot ------------------------------------------------------------------------------
+def _defaults(root: ET.Element, m: RobotModel) -> None:
+    """Default classes: visual, collision, pen, and one per servo model."""
+    defaults = _el(root, 'default')
+    _el(_el(defaults, 'default', class_='visual'), 'geom', **_NO_CONTACT, group=2, density=0)
+    _el(_el(defaults, 'default', class_='collision'), 'geom', **_CONTACT, group=3, density=0,
+        rgba='0.8 0.3 0.3 0.5')
+    _el(_el(defaults, 'default', class_='pen'), 'geom', **_CONTACT, group=2, condim=3)
+    for name, s in servo_class_numbers(m).items():
+        servo = _el(defaults, 'default', class_=name)
+        _el(servo, 'joint', damping=s['damping_nm_s_rad'], armature=s['armature_kgm2'],
+            frictionloss=s['frictionloss_nm'])
+        _el(servo, 'position', kp=s['kp_nm_rad'], kv=s['kv_nm_s_rad'],
+            forcerange=(-s['forcerange_nm'], s['forcerange_nm']))
 
 
-def _arm_xml(m: RobotModel, arm: str, twin: dict, indent: str) -> list:
-    """Nested bodies of one arm, DH-composed. Returns XML lines."""
-    p = arm[0]
+def _materials(asset: ET.Element, materials: dict) -> None:
+    for name, attrs in materials.items():
+        _el(asset, 'material', name=name, **attrs)
+
+
+def _torso(world: ET.Element, m: RobotModel, twin: dict, shapes: dict) -> ET.Element:
+    """The torso body: its box and the stand below it (a cylinder along -y)."""
+    torso = _el(world, 'body', name='torso')
+    center = np.array(m.body['torso_center_m'])
+    half = _half(m.body['torso_size_m'])
+    _solid(torso, 'torso', 'torso', twin['link_mass_kg']['torso'], type='box', pos=center,
+           size=half)
+    stand_half = 0.5 * shapes['stand_length_m']
+    _visual(torso, 'stand_visual', 'servo', type='cylinder',
+            pos=(center[0], center[1] - half[1] - stand_half, 0),
+            quat=_quat_rx(0.5 * math.pi), size=(shapes['stand_radius_m'], stand_half))
+    return torso
+
+
+def _head(torso: ET.Element, m: RobotModel, twin: dict, shapes: dict, boxes: dict) -> None:
+    """Pan (about y), tilt (about z, + = look up), swing (about x, roll), mouth (about z)."""
+    h = m.body['head_height_m']
+    model = {name: m.joint(name).model for name in HEAD_LINKS}
+    neck = _el(torso, 'body', name='neck', pos=(0, 0, 0))
+    _hinge(neck, m, 'head_pan', (0, 1, 0))
+    _visual(neck, 'neck_visual', 'bracket', type='cylinder',
+            fromto=(0, 0, 0, 0, h - shapes['neck_top_below_tilt_m'], 0),
+            size=shapes['neck_radius_m'])
+    _visual(neck, 'neck_tilt_servo', 'servo', model['head_tilt'].mass_kg, type='box',
+            pos=(0, h - shapes['tilt_servo_below_tilt_m'], 0),
+            size=_half(boxes[model['head_tilt'].name]))
+    tilt = _el(neck, 'body', name='head_tilt_link', pos=(0, h, 0))
+    _hinge(tilt, m, 'head_tilt', (0, 0, 1))
+    _visual(tilt, 'head_swing_servo', 'servo', model['head_swing'].mass_kg, type='box',
+            size=_half(boxes[model['head_swing'].name]))
+    head = _el(tilt, 'body', name='head', pos=(0, 0, 0))
+    _hinge(head, m, 'head_swing', (1, 0, 0))
+    _visual(head, 'head_visual', 'head', twin['link_mass_kg']['head'], type='box',
+            pos=shapes['box_center_m'], size=_half(shapes['box_size_m']))
+    _collision(head, 'head_collision', type='box', pos=shapes['box_center_m'],
+               size=_half(shapes['box_size_m']))
+    eye = np.array(shapes['eye_center_m'])
+    for name, side in (('eye_r', 1.0), ('eye_l', -1.0)):
+        _visual(head, name, 'eye', type='sphere', pos=eye * (1.0, 1.0, side),
+                size=shapes['eye_radius_m'])
+    cam = m.camera
+    _el(head, 'camera', name='head_camera', pos=shapes['camera_pos_m'],
+        xyaxes=shapes['camera_xyaxes'], fovy=math.degrees(cam.fovy_rad),
+        resolution=(cam.width_px, cam.height_px))
+    jaw = _el(head, 'body', name='jaw', pos=shapes['jaw_hinge_m'])
+    _hinge(jaw, m, 'mouth', (0, 0, 1))
+    _visual(jaw, 'jaw_visual', 'servo', model['mouth'].mass_kg, type='box',
+            pos=shapes['jaw_box_center_m'], size=_half(shapes['jaw_box_size_m']))
+
+
+def _upper_arm(body: ET.Element, m: RobotModel, arm: str, twin: dict, boxes: dict) -> None:
+    """Capsule from the shoulder to the elbow (a_2, 0, d_2), the elbow servo at its end."""
+    row = m.dh[arm][1]
+    end = (row.a_m, 0.0, row.d_m)
+    name = f'{arm[0]}_{ARM_LINKS[1]}'
+    _solid(body, name, 'bracket', twin['link_mass_kg']['upper_arm'], type='capsule',
+           fromto=(0, 0, 0, *end), size=m.body['upper_arm_radius_m'])
+    elbow_servo = m.joint(m.dh[arm][2].joint).model
+    _visual(body, f'{name}_elbow_servo', 'servo', elbow_servo.mass_kg, type='box', pos=end,
+            size=_half(boxes[elbow_servo.name]))
+
+
+def _forearm(body: ET.Element, m: RobotModel, arm: str, twin: dict, shapes: dict) -> None:
+    """Capsule from the elbow towards the DH end point (a_3, 0, d_3), the pen on the right
+    arm, and the hand site at the end point."""
+    row = m.dh[arm][2]
+    end = np.array([row.a_m, 0.0, row.d_m])
+    length = float(np.linalg.norm(end))
+    radius = m.body['forearm_radius_m']
+    pen_len, pen_r = m.body['pen_length_m'], m.body['pen_radius_m']
+    if not 0 < pen_len + pen_r < length:
+        raise ModelError(f'body.pen_length_m: {pen_len} does not fit the last link '
+                         f'of length {length} (a_3 + pen radius)')
+    unit = end / length
+    pen_start = unit * (length - pen_len)
+    forearm_end = pen_start if arm == 'right' else end - unit * radius  # no pen on the left
+    _solid(body, f'{arm[0]}_{ARM_LINKS[2]}', 'bracket', twin['link_mass_kg']['forearm'],
+           type='capsule', fromto=(0, 0, 0, *forearm_end), size=radius)
+    if arm == 'right':
+        _pen(body, end, unit, pen_start, m, twin, shapes)
+    _el(body, 'site', name=f'{arm[0]}_hand', pos=end, size=twin['hand_site_radius_m'],
+        rgba='1 0.2 0.2 1', group=5)
+
+
+def _pen(body, end, unit, start, m: RobotModel, twin: dict, shapes: dict) -> None:
+    """The pen: a shaft (pen_radius_m) and a nib; its collision tip is a small sphere whose
+    surface reaches exactly the DH end point `end`, so the point that touches the sheet is
+    the tip whatever the pen's tilt (within the radius)."""
+    tip_r = twin['pen_tip_radius_m']
+    pen_r = m.body['pen_radius_m']
+    shaft_to = end - unit * (pen_r + shapes['pen_nib_length_m'])
+    shaft = {'type': 'capsule', 'fromto': (*start, *shaft_to), 'size': pen_r}
+    _visual(body, 'pen_shaft_visual', 'pen', **shaft)
+    _collision(body, 'pen_shaft', **shaft)
+    _visual(body, 'pen_nib_visual', 'nib', type='cylinder',
+            fromto=(*shaft_to, *(end - unit * tip_r)), size=shapes['pen_nib_radius_m'])
+    _el(body, 'geom', name='pen', type='sphere', pos=end - unit * tip_r, size=tip_r,
+        mass=twin['link_mass_kg']['pen'], friction=(twin['pen_friction'], 0.005, 0.0001),
+        material='nib', class_='pen')
+
+
+def _arm(torso: ET.Element, m: RobotModel, arm: str, twin: dict, shapes: dict,
+         boxes: dict) -> None:
+    """Nested bodies of one arm, DH-composed: body i at the constant part of D_(i-1)."""
     rows = m.dh[arm]
-    body = m.body
-    masses = twin['link_mass_kg']
-    lines = []
-    shoulder = m.shoulder_offset_m(arm)
-    depth = 0
+    parent = torso
     for i, row in enumerate(rows):
-        joint = m.joint(row.joint)
-        servo = joint.model
-        name = f'{p}_{ARM_LINKS[i]}'
-        ind = indent + '  ' * depth
         if i == 0:
-            pos, quat = shoulder, (1.0, 0.0, 0.0, 0.0)
+            pos, quat = m.shoulder_offset_m(arm), (1.0, 0.0, 0.0, 0.0)
         else:
-            prev = rows[i - 1]
-            pos, quat = (prev.a_m, 0.0, prev.d_m), _quat_rx(prev.alpha_rad)
-        lines.append(f'{ind}<body {_attrs(name=name, pos=_v(pos), quat=_v(quat))}>')
-        ji = ind + '  '
-        lines.append(f'{ji}<joint {_attrs(name=joint.name, axis="0 0 1", range=_v((joint.min_rad, joint.max_rad)), **{"class": servo.name})}/>')  # noqa: E501
-        # The link reaches from this frame's origin to the next frame's origin, (a, 0, d).
-        end = np.array([row.a_m, 0.0, row.d_m])
-        length = float(np.linalg.norm(end))
+            pos, quat = (rows[i - 1].a_m, 0.0, rows[i - 1].d_m), _quat_rx(rows[i - 1].alpha_rad)
+        name = f'{arm[0]}_{ARM_LINKS[i]}'
+        parent = _el(parent, 'body', name=name, pos=pos, quat=quat)
+        _hinge(parent, m, row.joint, (0, 0, 1))
         if i == 0:
             # Zero-length link: the shoulder bracket carrying the shoulder-lateral servo.
-            box = SERVO_BOX_M[m.joint(rows[1].joint).model.name]
-            mass = masses['shoulder_bracket'] + m.joint(rows[1].joint).model.mass_kg
-            lines.append(f'{ji}<geom {_attrs(name=f"{name}_servo", type="box", size=_v(0.5 * np.array(box)), mass=_f(mass), material="servo", **{"class": "visual"})}/>')  # noqa: E501
+            servo = m.joint(rows[1].joint).model
+            _visual(parent, f'{name}_servo', 'servo',
+                    twin['link_mass_kg']['shoulder_bracket'] + servo.mass_kg, type='box',
+                    size=_half(boxes[servo.name]))
         elif i == 1:
-            radius = body['upper_arm_radius_m']
-            lines.append(f'{ji}<geom {_attrs(name=f"{name}_visual", type="capsule", fromto=_v((0, 0, 0, *end)), size=_f(radius), mass=_f(masses["upper_arm"]), material="bracket", **{"class": "visual"})}/>')  # noqa: E501
-            lines.append(f'{ji}<geom {_attrs(name=f"{name}_collision", type="capsule", fromto=_v((0, 0, 0, *end)), size=_f(radius), **{"class": "collision"})}/>')  # noqa: E501
-            # The elbow servo sits at the far end of the upper arm.
-            elbow_servo = m.joint(rows[2].joint).model
-            box = SERVO_BOX_M[elbow_servo.name]
-            lines.append(f'{ji}<geom {_attrs(name=f"{name}_elbow_servo", type="box", pos=_v(end), size=_v(0.5 * np.array(box)), mass=_f(elbow_servo.mass_kg), material="servo", **{"class": "visual"})}/>')  # noqa: E501
+            _upper_arm(parent, m, arm, twin, boxes)
         else:
-            radius = body['forearm_radius_m']
-            pen_len = body['pen_length_m']
-            pen_r = body['pen_radius_m']
-            if not 0 < pen_len + pen_r < length:
-                raise ModelError(f'body.pen_length_m: {pen_len} does not fit the last link '
-                                 f'of length {length} (a_3 + pen radius)')
-            unit = end / length
-            arm_end = unit * (length - pen_len)
-            if p == 'r':
-                forearm_end = arm_end
-            else:
-                forearm_end = end - unit * radius  # the left hand has no pen
-            lines.append(f'{ji}<geom {_attrs(name=f"{name}_visual", type="capsule", fromto=_v((0, 0, 0, *forearm_end)), size=_f(radius), mass=_f(masses["forearm"]), material="bracket", **{"class": "visual"})}/>')  # noqa: E501
-            lines.append(f'{ji}<geom {_attrs(name=f"{name}_collision", type="capsule", fromto=_v((0, 0, 0, *forearm_end)), size=_f(radius), **{"class": "collision"})}/>')  # noqa: E501
-            if p == 'r':
-                # The pen: a shaft (pen_radius_m) and a nib; its collision tip is a small
-                # sphere whose surface reaches exactly the DH end point, so the point that
-                # touches the sheet is the tip whatever the pen's tilt (within the radius).
-                tip_r = twin['pen_tip_radius_m']
-                nib = unit * (pen_r + 0.01)
-                shaft_to = end - nib
-                lines.append(f'{ji}<geom {_attrs(name="pen_shaft_visual", type="capsule", fromto=_v((*arm_end, *shaft_to)), size=_f(pen_r), material="pen", **{"class": "visual"})}/>')  # noqa: E501
-                lines.append(f'{ji}<geom {_attrs(name="pen_shaft", type="capsule", fromto=_v((*arm_end, *shaft_to)), size=_f(pen_r), **{"class": "collision"})}/>')  # noqa: E501
-                lines.append(f'{ji}<geom {_attrs(name="pen_nib_visual", type="cylinder", fromto=_v((*shaft_to, *(end - unit * tip_r))), size=_f(max(2 * tip_r, 0.3 * pen_r)), material="nib", **{"class": "visual"})}/>')  # noqa: E501
-                lines.append(f'{ji}<geom {_attrs(name="pen", type="sphere", pos=_v(end - unit * tip_r), size=_f(tip_r), mass=_f(masses["pen"]), friction=_v((twin["pen_friction"], 0.005, 0.0001)), material="nib", **{"class": "pen"})}/>')  # noqa: E501
-            lines.append(f'{ji}<site {_attrs(name=f"{p}_hand", pos=_v(end), size="0.004", rgba="1 0.2 0.2 1", group="5")}/>')  # noqa: E501
-        depth += 1
-    for i in reversed(range(len(rows))):
-        lines.append(indent + '  ' * i + '</body>')
-    return lines
+            _forearm(parent, m, arm, twin, shapes)
 
 
-def _head_xml(m: RobotModel, twin: dict, indent: str) -> list:
-    """Pan (about y), tilt (about z, + = look up), swing (about x, roll), mouth (about z)."""
-    mass = twin['link_mass_kg']['head']
-    h = m.body['head_height_m']
-    cam = m.camera
-    ax = m.joint('head_pan').model
-    box = 0.5 * np.array(SERVO_BOX_M[ax.name])
-    j = {n: m.joint(n) for n in HEAD_LINKS}
-
-    def joint(name, axis, ind):
-        jt = j[name]
-        return f'{ind}<joint {_attrs(name=name, axis=axis, range=_v((jt.min_rad, jt.max_rad)), **{"class": jt.model.name})}/>'  # noqa: E501
-
-    i0, i1, i2, i3 = (indent + '  ' * k for k in range(4))
-    fovy_deg = math.degrees(cam.fovy_rad)
-    return [
-        f'{i0}<body name="neck" pos="0 0 0">',
-        joint('head_pan', '0 1 0', i1),
-        f'{i1}<geom {_attrs(name="neck_visual", type="cylinder", fromto=_v((0, 0, 0, 0, h - 0.045, 0)), size="0.015", material="bracket", **{"class": "visual"})}/>',  # noqa: E501
-        f'{i1}<geom {_attrs(name="neck_tilt_servo", type="box", pos=_v((0, h - 0.06, 0)), size=_v(box), mass=_f(m.joint("head_tilt").model.mass_kg), material="servo", **{"class": "visual"})}/>',  # noqa: E501
-        f'{i1}<body name="head_tilt_link" pos="{_v((0, h, 0))}">',
-        joint('head_tilt', '0 0 1', i2),
-        f'{i2}<geom {_attrs(name="head_swing_servo", type="box", size=_v(box), mass=_f(m.joint("head_swing").model.mass_kg), material="servo", **{"class": "visual"})}/>',  # noqa: E501
-        f'{i2}<body name="head" pos="0 0 0">',
-        joint('head_swing', '1 0 0', i3),
-        f'{i3}<geom {_attrs(name="head_visual", type="box", pos="0 0.01 0", size="0.045 0.04 0.055", mass=_f(mass), material="head", **{"class": "visual"})}/>',  # noqa: E501
-        f'{i3}<geom {_attrs(name="head_collision", type="box", pos="0 0.01 0", size="0.045 0.04 0.055", **{"class": "collision"})}/>',  # noqa: E501
-        f'{i3}<geom {_attrs(name="eye_r", type="sphere", pos="0.045 0.025 0.025", size="0.012", material="eye", **{"class": "visual"})}/>',  # noqa: E501
-        f'{i3}<geom {_attrs(name="eye_l", type="sphere", pos="0.045 0.025 -0.025", size="0.012", material="eye", **{"class": "visual"})}/>',  # noqa: E501
-        # The camera looks along +x of the head (MuJoCo cameras look along their -z; image
-        # right = robot's right = +z, image up = +y).
-        f'{i3}<camera {_attrs(name="head_camera", pos="0.05 0.04 0", xyaxes="0 0 1 0 1 0", fovy=_f(fovy_deg), resolution=f"{cam.width_px} {cam.height_px}")}/>',  # noqa: E501
-        f'{i3}<body name="jaw" pos="0.03 -0.03 0">',
-        joint('mouth', '0 0 1', i3 + '  '),
-        f'{i3}  <geom {_attrs(name="jaw_visual", type="box", pos="0.012 -0.008 0", size="0.012 0.006 0.03", mass=_f(m.joint("mouth").model.mass_kg), material="servo", **{"class": "visual"})}/>',  # noqa: E501
-        f'{i3}</body>',
-        f'{i2}</body>',
-        f'{i1}</body>',
-        f'{i0}</body>',
-    ]
-
-
-def robot_xml(m: RobotModel | None = None) -> str:
-    """The robot MJCF (``betty.xml``) generated from the robot table `m` (default: packaged)."""
-    m = m or default()
-    twin = _twin(m)
-    servo = servo_class_numbers(m)
+def _check_joint_order(m: RobotModel) -> None:
     order = m.joint_names
     if order[:4] != list(HEAD_LINKS) or order[4:7] != m.arm_joint_names('right') \
             or order[7:] != m.arm_joint_names('left'):
         raise ModelError(f'joints: the generator expects head (pan, tilt, swing, mouth), right '
                          f'arm, left arm in servo-ID order; got {order}')
-    body = m.body
-    tsize = 0.5 * np.array(body['torso_size_m'])
-    tcenter = np.array(body['torso_center_m'])
-    lines = [
-        '<!-- Generated from betty.yaml by betty_description/mjcf.py: do not edit. -->',
-        '<mujoco model="betty">',
-        '  <compiler angle="radian" autolimits="true"/>',
-        f'  <option timestep="{_f(twin["timestep_s"])}" gravity="0 -9.81 0" '
-        'integrator="implicitfast"/>',
-        '  <default>',
-        '    <default class="visual">',
-        '      <geom contype="0" conaffinity="0" group="2" density="0"/>',
-        '    </default>',
-        '    <default class="collision">',
-        '      <geom contype="1" conaffinity="1" group="3" density="0" rgba="0.8 0.3 0.3 0.5"/>',
-        '    </default>',
-        '    <default class="pen">',
-        '      <geom contype="1" conaffinity="1" group="2" condim="3"/>',
-        '    </default>',
-    ]
-    for name, s in servo.items():
-        lines += [
-            f'    <default class="{name}">',
-            f'      <joint damping="{_f(s["damping_nm_s_rad"])}" '
-            f'armature="{_f(s["armature_kgm2"])}" frictionloss="{_f(s["frictionloss_nm"])}"/>',
-            f'      <position kp="{_f(s["kp_nm_rad"])}" kv="{_f(s["kv_nm_s_rad"])}" '
-            f'forcerange="{_v((-s["forcerange_nm"], s["forcerange_nm"]))}"/>',
-            '    </default>',
-        ]
-    lines += [
-        '  </default>',
-        '  <asset>',
-        '    <material name="torso" rgba="0.55 0.57 0.62 1"/>',
-        '    <material name="bracket" rgba="0.78 0.78 0.8 1" specular="0.5"/>',
-        '    <material name="servo" rgba="0.12 0.12 0.13 1"/>',
-        '    <material name="head" rgba="0.25 0.45 0.75 1"/>',
-        '    <material name="eye" rgba="0.95 0.95 0.95 1"/>',
-        '    <material name="pen" rgba="0.1 0.2 0.8 1"/>',
-        '    <material name="nib" rgba="0.05 0.05 0.05 1"/>',
-        '  </asset>',
-        '  <worldbody>',
-        '    <body name="torso">',
-        f'      <geom {_attrs(name="torso_visual", type="box", pos=_v(tcenter), size=_v(tsize), mass=_f(twin["link_mass_kg"]["torso"]), material="torso", **{"class": "visual"})}/>',  # noqa: E501
-        f'      <geom {_attrs(name="torso_collision", type="box", pos=_v(tcenter), size=_v(tsize), **{"class": "collision"})}/>',  # noqa: E501
-        f'      <geom {_attrs(name="stand_visual", type="cylinder", pos=_v((tcenter[0], tcenter[1] - tsize[1] - 0.1, 0)), quat="0.7071067811865476 0.7071067811865476 0 0", size="0.03 0.1", material="servo", **{"class": "visual"})}/>',  # noqa: E501
-    ]
-    lines += _head_xml(m, twin, '      ')
-    lines += _arm_xml(m, 'right', twin, '      ')
-    lines += _arm_xml(m, 'left', twin, '      ')
-    lines += ['    </body>', '  </worldbody>', '  <actuator>']
+
+
+def _robot_root(m: RobotModel) -> ET.Element:
+    twin = _twin(m)
+    _check_joint_order(m)
+    shapes = _body_shapes(m)
+    boxes = _servo_boxes(m)
+    root = ET.Element('mujoco', model='betty')
+    _el(root, 'compiler', angle='radian', autolimits='true')
+    _el(root, 'option', timestep=twin['timestep_s'], gravity=(0, -GRAVITY_M_S2, 0),
+        integrator='implicitfast')
+    _defaults(root, m)
+    _materials(_el(root, 'asset'), ROBOT_MATERIALS)
+    torso = _torso(_el(root, 'worldbody'), m, twin, shapes)
+    _head(torso, m, twin, shapes, boxes)
+    for arm in ARMS:
+        _arm(torso, m, arm, twin, shapes, boxes)
+    actuator = _el(root, 'actuator')
+    sensor = _el(root, 'sensor')
     for jt in m.joints:
-        lines.append(f'    <position {_attrs(name=jt.name, joint=jt.name, ctrlrange=_v((jt.min_rad, jt.max_rad)), **{"class": jt.model.name})}/>')  # noqa: E501
-    lines += ['  </actuator>', '  <sensor>']
-    for jt in m.joints:
-        lines.append(f'    <actuatorfrc name="{jt.name}_force" actuator="{jt.name}"/>')
+        _el(actuator, 'position', name=jt.name, joint=jt.name, ctrlrange=(jt.min_rad, jt.max_rad),
+            class_=jt.model.name)
+        _el(sensor, 'actuatorfrc', name=f'{jt.name}_force', actuator=jt.name)
     home = m.pose('home')
-    lines += [
-        '  </sensor>',
-        '  <keyframe>',
-        f'    <key name="home" qpos="{_v(home)}" ctrl="{_v(home)}"/>',
-        '  </keyframe>',
-        '</mujoco>',
-    ]
-    return '\n'.join(lines) + '\n'
+    _el(_el(root, 'keyframe'), 'key', name='home', qpos=home, ctrl=home)
+    return root
 
 
+def robot_xml(m: RobotModel | None = None) -> str:
+    """The robot MJCF (``betty.xml``) generated from the robot table `m` (default: packaged)."""
+    return _document(_robot_root(m or default()))
+
+
+# -- the scene ------------------------------------------------------------------------------
 def sheet_size_px(m: RobotModel | None = None) -> tuple:
     """(width, height) of the sheet raster [px]: drawing area W' x H' at twin.sheet_px_per_mm."""
     m = m or default()
@@ -347,7 +475,7 @@ def drawing_area_torso_m(m: RobotModel | None = None) -> tuple:
     return (x0, x0 + a.width_m, z0, z0 + a.height_m)
 
 
-def _look_at(pos, target) -> str:
+def _look_at(pos, target) -> dict:
     """pos and xyaxes attributes of a camera at `pos` looking at `target`, y up."""
     pos = np.asarray(pos, float)
     back = pos - np.asarray(target, float)
@@ -355,12 +483,13 @@ def _look_at(pos, target) -> str:
     right = np.cross([0.0, 1.0, 0.0], back)
     right /= np.linalg.norm(right)
     up = np.cross(back, right)
-    return f'pos="{_v(pos)}" xyaxes="{_v(np.round(np.r_[right, up], 6))}"'
+    return {'pos': pos, 'xyaxes': np.round(np.r_[right, up], 6)}
 
 
 def sitter_numbers(m: RobotModel | None = None) -> dict:
     """The validated `sitter` section of betty.yaml (center_m (3,), photo_size_m (2,),
-    texture_px, path amplitude_m (3,) and period_s (3,))."""
+    texture_px, path amplitude_m (3,) and period_s (3,), the board behind the photo:
+    board_gap_m, board_thickness_m, board_margin_m)."""
     m = m or default()
     node = m.raw.get('sitter')
     if not isinstance(node, dict):
@@ -386,38 +515,31 @@ def sitter_numbers(m: RobotModel | None = None) -> dict:
     if min(out['photo_size_m']) <= 0 or min(out['period_s']) < 0:
         raise ModelError('sitter: photo_size_m must be > 0 and period_s >= 0, got '
                          f"{out['photo_size_m']}, {out['period_s']}")
+    out.update({k: _pos(node, k, 'sitter')
+                for k in ('board_gap_m', 'board_thickness_m', 'board_margin_m')})
     return out
 
 
-def _sitter_xml(m: RobotModel) -> tuple:
-    """(asset lines, worldbody lines) of the sitter: a mocap body holding a photo plane that
-    faces the robot (-x) on a thin board. Texture row 0 is the photo's top (+y), column 0
-    its left as the head camera sees it (-z); the twin paints the photo in."""
+def _sitter(asset: ET.Element, world: ET.Element, m: RobotModel) -> None:
+    """The sitter: a mocap body holding a photo plane that faces the robot (-x) on a thin
+    board. Texture row 0 is the photo's top (+y), column 0 its left as the head camera sees
+    it (-z); the twin paints the photo in."""
     s = sitter_numbers(m)
-    w, h = 0.5 * np.array(s['photo_size_m'])
+    w, h = _half(s['photo_size_m'])
     px = s['texture_px']
-    assets = [
-        f'    <texture name="{SITTER_TEXTURE}" type="2d" builtin="flat" width="{px}" '
-        f'height="{px}" rgb1="0.5 0.5 0.5" rgb2="0.5 0.5 0.5"/>',
-        f'    <material name="sitter_photo" texture="{SITTER_TEXTURE}" texrepeat="1 1" '
-        'texuniform="false" emission="0.5" specular="0"/>',
-        '    <material name="sitter_board" rgba="0.3 0.3 0.32 1"/>',
-    ]
-    body = [
-        f'    <body name="{SITTER_BODY}" mocap="true" pos="{_v(s["center_m"])}">',
-        f'      <geom name="sitter_photo" type="plane" xyaxes="0 0 1 0 1 0" '
-        f'size="{_v((w, h, 0.01))}" material="sitter_photo" contype="0" conaffinity="0" '
-        'group="2"/>',
-        f'      <geom name="sitter_board" type="box" pos="0.006 0 0" '
-        f'size="{_v((0.005, h + 0.01, w + 0.01))}" material="sitter_board" contype="0" '
-        'conaffinity="0" group="2"/>',
-        '    </body>',
-    ]
-    return assets, body
-
-
-DRUM_PAD_PREFIX = 'pad_'
-_PAD_RGBA = ('0.75 0.15 0.15 1', '0.15 0.35 0.8 1', '0.85 0.7 0.1 1', '0.15 0.6 0.25 1')
+    _el(asset, 'texture', name=SITTER_TEXTURE, type='2d', builtin='flat', width=px, height=px,
+        rgb1='0.5 0.5 0.5', rgb2='0.5 0.5 0.5')
+    _el(asset, 'material', name='sitter_photo', texture=SITTER_TEXTURE, texrepeat='1 1',
+        texuniform='false', emission='0.5', specular='0')
+    _el(asset, 'material', name='sitter_board', rgba='0.3 0.3 0.32 1')
+    body = _el(world, 'body', name=SITTER_BODY, mocap='true', pos=s['center_m'])
+    _el(body, 'geom', name='sitter_photo', type='plane', xyaxes=PHOTO_XYAXES,
+        size=(w, h, PLANE_GRID_M), material='sitter_photo', **_NO_CONTACT, group=2)
+    margin, thickness = s['board_margin_m'], s['board_thickness_m']
+    _el(body, 'geom', name='sitter_board', type='box',
+        pos=(s['board_gap_m'] + 0.5 * thickness, 0, 0),
+        size=(0.5 * thickness, h + margin, w + margin), material='sitter_board',
+        **_NO_CONTACT, group=2)
 
 
 def drum_pad_geom(pad_name: str) -> str:
@@ -425,26 +547,99 @@ def drum_pad_geom(pad_name: str) -> str:
     return DRUM_PAD_PREFIX + pad_name
 
 
-def _drums_xml(m: RobotModel, table_top_y: float) -> tuple:
-    """(asset lines, worldbody lines) of the drum kit (betty.yaml `drum_kit`): each pad a
-    flat contact cylinder, face up, its top at top_y_m, on a visual riser from the table."""
+def _drums(asset: ET.Element, world: ET.Element, m: RobotModel, table_top_y: float,
+           riser_radius_fraction: float) -> None:
+    """The drum kit (betty.yaml `drum_kit`): each pad a flat contact cylinder, face up, its
+    top at top_y_m, on a visual riser from the table."""
     kit = m.drum_kit()
-    assets, body = [], []
     for i, pad in enumerate(kit.pads):
+        _el(asset, 'material', name=f'pad_{pad.name}', rgba=_PAD_RGBA[i % len(_PAD_RGBA)])
+    for pad in kit.pads:
         x, z = pad.center_xz_m
         half = 0.5 * pad.thickness_m
-        assets.append(f'    <material name="pad_{pad.name}" rgba="{_PAD_RGBA[i % 4]}"/>')
-        body.append(f'    <geom name="{drum_pad_geom(pad.name)}" type="cylinder" '
-                    f'pos="{_v((x, pad.top_y_m - half, z))}" zaxis="0 1 0" '
-                    f'size="{_v((pad.radius_m, half))}" material="pad_{pad.name}" '
-                    'contype="1" conaffinity="1"/>')
+        _el(world, 'geom', name=drum_pad_geom(pad.name), type='cylinder',
+            pos=(x, pad.top_y_m - half, z), zaxis='0 1 0', size=(pad.radius_m, half),
+            material=f'pad_{pad.name}', **_CONTACT)
         riser = 0.5 * (pad.top_y_m - pad.thickness_m - table_top_y)
-        if riser > 1e-4:
-            body.append(f'    <geom name="{pad.name}_riser" type="cylinder" '
-                        f'pos="{_v((x, table_top_y + riser, z))}" zaxis="0 1 0" '
-                        f'size="{_v((0.6 * pad.radius_m, riser))}" material="servo" '
-                        'contype="0" conaffinity="0" group="2"/>')
-    return assets, body
+        if riser > MIN_RISER_M:
+            _el(world, 'geom', name=f'{pad.name}_riser', type='cylinder',
+                pos=(x, table_top_y + riser, z), zaxis='0 1 0',
+                size=(riser_radius_fraction * pad.radius_m, riser), material='servo',
+                **_NO_CONTACT, group=2)
+
+
+def _table(m: RobotModel, scene: dict) -> tuple:
+    """(center (3,), half size (3,)) of the table: under the board, from just in front of
+    the torso, wide enough for both arms."""
+    bc, bs = np.array(m.board.center_m), _half(m.board.size_m)
+    table_top = bc[1] - bs[1]
+    torso_front = m.body['torso_center_m'][0] + 0.5 * m.body['torso_size_m'][0]
+    x0 = torso_front + scene['table_gap_m']
+    x1 = max(bc[0] + bs[0], torso_front) + scene['table_margin_front_m']
+    half_z = max(abs(bc[2]) + bs[2], m.t1_m) + scene['table_margin_side_m']
+    half = np.array([0.5 * (x1 - x0), 0.5 * scene['table_thickness_m'], half_z])
+    return np.array([0.5 * (x0 + x1), table_top - half[1], 0.0]), half
+
+
+def _scene_visual(root: ET.Element, m: RobotModel, scene: dict) -> None:
+    visual = _el(root, 'visual')
+    _el(visual, 'global', offwidth=max(OFFSCREEN_MIN_PX[0], m.camera.width_px),
+        offheight=max(OFFSCREEN_MIN_PX[1], m.camera.height_px),
+        azimuth=math.degrees(scene['viewer_azimuth_rad']),
+        elevation=math.degrees(scene['viewer_elevation_rad']))
+    _el(visual, 'quality', shadowsize=2048)
+    _el(visual, 'headlight', ambient='0.35 0.35 0.35', diffuse='0.5 0.5 0.5',
+        specular='0.1 0.1 0.1')
+
+
+def _scene_assets(asset: ET.Element, m: RobotModel) -> None:
+    _el(asset, 'texture', name='sky', type='skybox', builtin='flat', rgb1='0.58 0.65 0.75',
+        rgb2='0.58 0.65 0.75', width=256, height=256)
+    _el(asset, 'texture', name='floor_grid', type='2d', builtin='checker', width=256,
+        height=256, rgb1='0.32 0.34 0.38', rgb2='0.28 0.30 0.34')
+    _materials(asset, SCENE_MATERIALS)
+    w_px, h_px = sheet_size_px(m)
+    _el(asset, 'texture', name=SHEET_TEXTURE, type='2d', builtin='flat', width=w_px,
+        height=h_px, rgb1='1 1 1', rgb2='1 1 1')
+    _el(asset, 'material', name='sheet', texture=SHEET_TEXTURE, texrepeat='1 1',
+        texuniform='false', emission='0.3')
+
+
+def _scene_world(world: ET.Element, m: RobotModel, scene: dict) -> None:
+    """Lights, floor, table, board, sheet and the cameras overview and sheet_top."""
+    for name, diffuse, shadow in (('key', '0.7 0.7 0.7', 'true'),
+                                  ('fill', '0.3 0.3 0.3', 'false')):
+        light = scene[f'{name}_light']
+        _el(world, 'light', name=name, pos=light['pos_m'], dir=light['dir'], diffuse=diffuse,
+            castshadow=shadow)
+    _el(world, 'geom', name='floor', type='plane', pos=(0, scene['floor_y_m'], 0),
+        zaxis='0 1 0', size=(scene['floor_half_size_m'],) * 2 + (FLOOR_GRID_M,),
+        material='floor', **_CONTACT)
+    table_center, table_half = _table(m, scene)
+    _el(world, 'geom', name='table', type='box', pos=table_center, size=table_half,
+        material='table', **_CONTACT)
+    _el(world, 'geom', name='board', type='box', pos=m.board.center_m,
+        size=_half(m.board.size_m), material='board', **_CONTACT)
+    # The sheet: a visual plane over the drawing area, just above the board top, facing up.
+    # MuJoCo maps texture row 0 to the plane's +y edge, i.e. the -z side: the raster's row 0
+    # (v = 0, the drawing area's first image row) lands on the first row of the drawing
+    # area, column 0 on its near (-x) edge (tested in betty_sim/test/test_render.py through
+    # the sheet_top camera).
+    x0, x1, z0, z1 = drawing_area_torso_m(m)
+    top = m.board.top_y_m
+    sheet_center = (0.5 * (x0 + x1), top + scene['sheet_lift_m'], 0.5 * (z0 + z1))
+    _el(world, 'geom', name=SHEET_GEOM, type='plane', pos=sheet_center, xyaxes=SHEET_XYAXES,
+        size=(0.5 * (x1 - x0), 0.5 * (z1 - z0), PLANE_GRID_M), material='sheet',
+        **_NO_CONTACT, group=2)
+    overview = scene['overview_camera']
+    _el(world, 'camera', name='overview', **_look_at(overview['pos_m'], overview['target_m']),
+        fovy=math.degrees(overview['fovy_rad']))
+    # Straight down onto the sheet; image right = +x (u), image down = +z (v): the view
+    # has the orientation of the sheet raster and of the edge image.
+    height = scene['sheet_camera_height_m']
+    half_view = scene['sheet_camera_margin'] * 0.5 * (z1 - z0)
+    _el(world, 'camera', name='sheet_top', pos=(sheet_center[0], top + height, sheet_center[2]),
+        xyaxes=SHEET_XYAXES, fovy=math.degrees(2 * math.atan(half_view / height)))
 
 
 def scene_xml(m: RobotModel | None = None, robot_file: str = ROBOT_FILE,
@@ -453,79 +648,20 @@ def scene_xml(m: RobotModel | None = None, robot_file: str = ROBOT_FILE,
     floor, light and an overview camera; with `sitter`, also the sitter's photo board
     (betty.yaml `sitter`); with `drums`, also the drum pads (betty.yaml `drum_kit`)."""
     m = m or default()
-    sitter_assets, sitter_body = _sitter_xml(m) if sitter else ([], [])
-    b = m.board
-    bc = np.array(b.center_m)
-    bs = 0.5 * np.array(b.size_m)
-    top = b.top_y_m
-    table_top = bc[1] - bs[1]
-    # the table: under the board, from just in front of the torso, wide enough for both arms
-    torso_front = m.body['torso_center_m'][0] + 0.5 * m.body['torso_size_m'][0]
-    tx0, tx1 = torso_front + 0.005, max(bc[0] + bs[0], torso_front) + 0.15
-    tz1 = max(abs(bc[2]) + bs[2], m.t1_m) + 0.05
-    table_half = np.array([0.5 * (tx1 - tx0), 0.015, tz1])
-    table_center = np.array([0.5 * (tx0 + tx1), table_top - table_half[1], 0.0])
-    floor_y = -0.95
-    drum_assets, drum_body = _drums_xml(m, table_top) if drums else ([], [])
-    x0, x1, z0, z1 = drawing_area_torso_m(m)
-    w_px, h_px = sheet_size_px(m)
-    # The sheet: a visual plane over the drawing area, 0.2 mm above the board top, facing up
-    # (xyaxes x = +x, y = -z, normal +y). MuJoCo maps texture row 0 to the plane's +y edge,
-    # i.e. the -z side: the raster's row 0 (v = 0, the drawing area's first image row) lands
-    # on the first row of the drawing area, column 0 on its near (-x) edge (tested in
-    # betty_sim/test/test_render.py through the sheet_top camera).
-    sheet_center = (0.5 * (x0 + x1), top + 0.0002, 0.5 * (z0 + z1))
-    cam = m.camera
-    return '\n'.join([
-        '<!-- Generated from betty.yaml by betty_description/mjcf.py: do not edit. -->',
-        '<mujoco model="betty_scene">',
-        f'  <include file="{robot_file}"/>',
-        '  <visual>',
-        f'    <global offwidth="{max(1280, cam.width_px)}" offheight="{max(960, cam.height_px)}" '
-        'azimuth="-130" elevation="-25"/>',
-        '    <quality shadowsize="2048"/>',
-        '    <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>',
-        '  </visual>',
-        '  <asset>',
-        '    <texture name="sky" type="skybox" builtin="flat" rgb1="0.58 0.65 0.75" '
-        'rgb2="0.58 0.65 0.75" width="256" height="256"/>',
-        '    <texture name="floor_grid" type="2d" builtin="checker" width="256" height="256" '
-        'rgb1="0.32 0.34 0.38" rgb2="0.28 0.30 0.34"/>',
-        '    <material name="floor" texture="floor_grid" texrepeat="8 8" reflectance="0.1"/>',
-        '    <material name="table" rgba="0.55 0.4 0.28 1"/>',
-        '    <material name="board" rgba="0.85 0.8 0.7 1"/>',
-        f'    <texture name="{SHEET_TEXTURE}" type="2d" builtin="flat" width="{w_px}" '
-        f'height="{h_px}" rgb1="1 1 1" rgb2="1 1 1"/>',
-        f'    <material name="sheet" texture="{SHEET_TEXTURE}" texrepeat="1 1" '
-        'texuniform="false" emission="0.3"/>',
-        *sitter_assets,
-        *drum_assets,
-        '  </asset>',
-        '  <worldbody>',
-        '    <light name="key" pos="0.6 1.2 0.8" dir="-0.4 -1 -0.5" diffuse="0.7 0.7 0.7" '
-        'castshadow="true"/>',
-        '    <light name="fill" pos="-0.8 0.8 -0.6" dir="0.6 -0.6 0.4" diffuse="0.3 0.3 0.3" '
-        'castshadow="false"/>',
-        f'    <geom name="floor" type="plane" pos="0 {_f(floor_y)} 0" zaxis="0 1 0" '
-        'size="6 6 0.1" material="floor" contype="1" conaffinity="1"/>',
-        f'    <geom name="table" type="box" pos="{_v(table_center)}" size="{_v(table_half)}" '
-        'material="table" contype="1" conaffinity="1"/>',
-        f'    <geom name="board" type="box" pos="{_v(bc)}" size="{_v(bs)}" material="board" '
-        'contype="1" conaffinity="1"/>',
-        f'    <geom name="{SHEET_GEOM}" type="plane" pos="{_v(sheet_center)}" '
-        f'xyaxes="1 0 0 0 0 -1" size="{_v((0.5 * (x1 - x0), 0.5 * (z1 - z0), 0.01))}" '
-        'material="sheet" contype="0" conaffinity="0" group="2"/>',
-        f'    <camera name="overview" {_look_at((0.66, 0.2, 0.7), (0.12, -0.09, 0.08))} '
-        'fovy="45"/>',
-        # Straight down onto the sheet; image right = +x (u), image down = +z (v): the view
-        # has the orientation of the sheet raster and of the edge image.
-        f'    <camera name="sheet_top" pos="{_v((sheet_center[0], top + 0.25, sheet_center[2]))}" '
-        f'xyaxes="1 0 0 0 0 -1" fovy="{_f(math.degrees(2 * math.atan(0.6 * (z1 - z0) / 0.25)))}"/>',
-        *sitter_body,
-        *drum_body,
-        '  </worldbody>',
-        '</mujoco>',
-    ]) + '\n'
+    scene = _scene_numbers(m)
+    root = ET.Element('mujoco', model='betty_scene')
+    _el(root, 'include', file=robot_file)
+    _scene_visual(root, m, scene)
+    asset = _el(root, 'asset')
+    _scene_assets(asset, m)
+    world = _el(root, 'worldbody')
+    _scene_world(world, m, scene)
+    if sitter:
+        _sitter(asset, world, m)
+    if drums:
+        table_top = m.board.center_m[1] - 0.5 * m.board.size_m[1]
+        _drums(asset, world, m, table_top, scene['drum_riser_radius_fraction'])
+    return _document(root)
 
 
 def assets(m: RobotModel | None = None) -> dict:

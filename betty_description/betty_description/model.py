@@ -322,59 +322,88 @@ def _vec(node, key, path, n=3) -> tuple:
     return tuple(float(v) for v in value)
 
 
-def parse(raw: dict, path: pathlib.Path = DEFAULT_PATH) -> RobotModel:
-    """Validate a loaded YAML mapping and build the model; raise ModelError naming the key."""
-    if not isinstance(raw, dict):
-        raise ModelError(f'{path}: top level must be a mapping')
+def _parse_geometry(raw) -> dict:
+    """`geometry`: l0, l1, t1 > 0; t0 may be 0 or negative."""
     geo = _get(raw, 'geometry', 'betty')
     geometry = {k: _pos(geo, k, 'geometry') for k in ('l0_m', 'l1_m', 't1_m')}
-    geometry['t0_m'] = _num(geo, 't0_m', 'geometry')      # may be 0 or negative
+    geometry['t0_m'] = _num(geo, 't0_m', 'geometry')
+    return geometry
 
+
+def _parse_servo_models(raw) -> dict:
+    """`servo_models` -> {name: ServoModel}."""
     servo_models = {}
     for name, node in _map(raw, 'servo_models', 'betty').items():
         p = f'servo_models.{name}'
         servo_models[name] = ServoModel(name, _pos(node, 'stall_torque_nm', p),
                                         _pos(node, 'max_speed_rad_s', p), _pos(node, 'mass_kg', p))
+    return servo_models
 
+
+def _parse_dynamixel(raw) -> Dynamixel:
     dxl = _get(raw, 'dynamixel', 'betty')
-    dynamixel = Dynamixel(_int(dxl, 'position_units', 'dynamixel'),
-                          _pos(dxl, 'position_range_rad', 'dynamixel'),
-                          _pos(dxl, 'speed_unit_rad_s', 'dynamixel'),
-                          _pos(dxl, 'load_unit_fraction', 'dynamixel'))
+    return Dynamixel(_int(dxl, 'position_units', 'dynamixel'),
+                     _pos(dxl, 'position_range_rad', 'dynamixel'),
+                     _pos(dxl, 'speed_unit_rad_s', 'dynamixel'),
+                     _pos(dxl, 'load_unit_fraction', 'dynamixel'))
 
-    joints = []
+
+def _parse_joint(node, i: int, servo_models: dict, half_range: float) -> Joint:
+    """`joints[i]`: known servo model, direction +-1, min <= max, inside the servo's range
+    (offset +- `half_range`)."""
+    p = f'joints[{i}]'
+    name = _str(node, 'name', p)
+    p = f'joints[{i}]({name})'
+    model_name = _str(node, 'model', p)
+    if model_name not in servo_models:
+        raise ModelError(f'{p}.model: unknown servo model {model_name!r}; '
+                         f'known: {sorted(servo_models)}')
+    direction = _int(node, 'direction', p)
+    if direction not in (1, -1):
+        raise ModelError(f'{p}.direction: must be 1 or -1, got {direction}')
+    j = Joint(name, _int(node, 'id', p), servo_models[model_name], direction,
+              _num(node, 'zero_offset_rad', p), _num(node, 'min_rad', p),
+              _num(node, 'max_rad', p))
+    if j.min_rad > j.max_rad:
+        raise ModelError(f'{p}.min_rad: min {j.min_rad} > max {j.max_rad}')
+    if (j.min_rad < j.zero_offset_rad - half_range - 1e-9
+            or j.max_rad > j.zero_offset_rad + half_range + 1e-9):
+        raise ModelError(f'{p}.min_rad/max_rad: [{j.min_rad}, {j.max_rad}] leaves the '
+                         f'servo range {j.zero_offset_rad} +- {half_range:.3f} rad')
+    return j
+
+
+def _parse_joints(raw, servo_models: dict, dynamixel: Dynamixel) -> tuple:
+    """`joints` -> tuple[Joint]: servo ids 1..n in order, unique names."""
     joint_list = _get(raw, 'joints', 'betty')
     if not isinstance(joint_list, list) or not joint_list:
         raise ModelError('joints: expected a non-empty list')
     half_range = 0.5 * dynamixel.position_range_rad
-    for i, node in enumerate(joint_list):
-        p = f'joints[{i}]'
-        name = _str(node, 'name', p)
-        p = f'joints[{i}]({name})'
-        model_name = _str(node, 'model', p)
-        if model_name not in servo_models:
-            raise ModelError(f'{p}.model: unknown servo model {model_name!r}; '
-                             f'known: {sorted(servo_models)}')
-        direction = _int(node, 'direction', p)
-        if direction not in (1, -1):
-            raise ModelError(f'{p}.direction: must be 1 or -1, got {direction}')
-        j = Joint(name, _int(node, 'id', p), servo_models[model_name], direction,
-                  _num(node, 'zero_offset_rad', p), _num(node, 'min_rad', p),
-                  _num(node, 'max_rad', p))
-        if j.min_rad > j.max_rad:
-            raise ModelError(f'{p}.min_rad: min {j.min_rad} > max {j.max_rad}')
-        if (j.min_rad < j.zero_offset_rad - half_range - 1e-9
-                or j.max_rad > j.zero_offset_rad + half_range + 1e-9):
-            raise ModelError(f'{p}.min_rad/max_rad: [{j.min_rad}, {j.max_rad}] leaves the '
-                             f'servo range {j.zero_offset_rad} +- {half_range:.3f} rad')
-        joints.append(j)
+    joints = [_parse_joint(node, i, servo_models, half_range)
+              for i, node in enumerate(joint_list)]
     ids = [j.servo_id for j in joints]
     if ids != list(range(1, len(joints) + 1)):
         raise ModelError(f'joints: servo ids must be 1..{len(joints)} in order, got {ids}')
     names = [j.name for j in joints]
     if len(set(names)) != len(names):
         raise ModelError(f'joints: duplicate joint names in {names}')
+    return tuple(joints)
 
+
+def _dh_length(row, key: str, p: str, geometry: dict) -> float:
+    """A DH length: a number or the name of a geometry key."""
+    value = _get(row, key, p)
+    if isinstance(value, str):
+        if value not in geometry:
+            raise ModelError(f'{p}.{key}: unknown geometry key {value!r}')
+        value = geometry[value]
+    elif isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ModelError(f'{p}.{key}: expected a number or geometry key, got {value!r}')
+    return float(value)
+
+
+def _parse_dh(raw, geometry: dict, names: list) -> dict:
+    """`dh` -> {arm: 3 DhRow}: lengths by number or geometry key, known joints."""
     dh = {}
     dh_node = _get(raw, 'dh', 'betty')
     for arm in ARMS:
@@ -384,31 +413,25 @@ def parse(raw: dict, path: pathlib.Path = DEFAULT_PATH) -> RobotModel:
         parsed = []
         for i, row in enumerate(rows):
             p = f'dh.{arm}[{i}]'
-            lengths = {}
-            for key in ('a_m', 'd_m'):
-                value = _get(row, key, p)
-                if isinstance(value, str):
-                    if value not in geometry:
-                        raise ModelError(f'{p}.{key}: unknown geometry key {value!r}')
-                    value = geometry[value]
-                elif isinstance(value, bool) or not isinstance(value, (int, float)):
-                    raise ModelError(f'{p}.{key}: expected a number or geometry key, '
-                                     f'got {value!r}')
-                lengths[key] = float(value)
+            lengths = {key: _dh_length(row, key, p, geometry) for key in ('a_m', 'd_m')}
             jname = _str(row, 'joint', p)
             if jname not in names:
                 raise ModelError(f'{p}.joint: unknown joint {jname!r}')
             parsed.append(DhRow(lengths['a_m'], _num(row, 'alpha_rad', p), lengths['d_m'],
                                 jname))
         dh[arm] = tuple(parsed)
+    return dh
 
+
+def _parse_poses(raw, joints: tuple) -> dict:
+    """`poses` -> {pose: {joint: rad}}: known joints, within the limits, `home` present."""
     poses = {}
     limits = {j.name: (j.min_rad, j.max_rad) for j in joints}
     for pname, values in _map(raw, 'poses', 'betty').items():
         if not isinstance(values, dict):
             raise ModelError(f'poses.{pname}: expected a mapping of joint name to rad')
         for jname in values:
-            if jname not in names:
+            if jname not in limits:
                 raise ModelError(f'poses.{pname}.{jname}: unknown joint')
             value = _num(values, jname, f'poses.{pname}')
             lo, hi = limits[jname]
@@ -418,21 +441,32 @@ def parse(raw: dict, path: pathlib.Path = DEFAULT_PATH) -> RobotModel:
         poses[pname] = {k: float(v) for k, v in values.items()}
     if 'home' not in poses:
         raise ModelError('poses.home: missing key')
+    return poses
 
+
+def _parse_body(raw) -> dict:
+    """`body`, checked and returned as it is (the raw mapping)."""
     body = _get(raw, 'body', 'betty')
     for key in ('upper_arm_radius_m', 'forearm_radius_m', 'pen_length_m', 'pen_radius_m',
                 'head_height_m'):
         _pos(body, key, 'body')
     _vec(body, 'torso_size_m', 'body')
     _vec(body, 'torso_center_m', 'body')
+    return body
 
+
+def _parse_board(raw) -> Board:
     b = _get(raw, 'board', 'betty')
-    board = Board(_vec(b, 'center_m', 'board'), _vec(b, 'size_m', 'board'),
-                  _pos(b, 'pen_lift_m', 'board'))
+    return Board(_vec(b, 'center_m', 'board'), _vec(b, 'size_m', 'board'),
+                 _pos(b, 'pen_lift_m', 'board'))
+
+
+def _parse_drawing_area(raw, geometry: dict, board: Board) -> DrawingArea:
+    """`drawing_area`, which must lie on the board (right-arm frame: origin at the right
+    shoulder)."""
     a = _get(raw, 'drawing_area', 'betty')
     area = DrawingArea(_pos(a, 'width_m', 'drawing_area'), _pos(a, 'height_m', 'drawing_area'),
                        _num(a, 'x_start_m', 'drawing_area'), _num(a, 'z_end_m', 'drawing_area'))
-    # the drawing area (right-arm frame: origin at the right shoulder) must lie on the board
     x_lo = geometry['t0_m'] + area.x_start_m
     z_lo = geometry['t1_m'] - area.z_end_m
     for axis, lo, size, key in ((0, x_lo, area.width_m, 'x_start_m/width_m'),
@@ -443,12 +477,35 @@ def parse(raw: dict, path: pathlib.Path = DEFAULT_PATH) -> RobotModel:
             raise ModelError(f'drawing_area.{key}: the area spans [{lo:.4f}, {lo + size:.4f}] m '
                              f'along torso {"xyz"[axis]}, off the board [{b_lo:.4f}, '
                              f'{b_hi:.4f}] m')
-    c = _get(raw, 'camera', 'betty')
-    camera = Camera(_int(c, 'width_px', 'camera'), _int(c, 'height_px', 'camera'),
-                    _pos(c, 'fovy_rad', 'camera'))
+    return area
 
+
+def _parse_camera(raw) -> Camera:
+    c = _get(raw, 'camera', 'betty')
+    return Camera(_int(c, 'width_px', 'camera'), _int(c, 'height_px', 'camera'),
+                  _pos(c, 'fovy_rad', 'camera'))
+
+
+def parse(raw: dict, path: pathlib.Path = DEFAULT_PATH) -> RobotModel:
+    """Validate a loaded YAML mapping and build the model; raise ModelError naming the key.
+
+    Sections are checked in this order (geometry, servo models, Dynamixel, joints, DH,
+    poses, body, board, drawing area, camera); the first bad key found is the one reported.
+    """
+    if not isinstance(raw, dict):
+        raise ModelError(f'{path}: top level must be a mapping')
+    geometry = _parse_geometry(raw)
+    servo_models = _parse_servo_models(raw)
+    dynamixel = _parse_dynamixel(raw)
+    joints = _parse_joints(raw, servo_models, dynamixel)
+    dh = _parse_dh(raw, geometry, [j.name for j in joints])
+    poses = _parse_poses(raw, joints)
+    body = _parse_body(raw)
+    board = _parse_board(raw)
+    area = _parse_drawing_area(raw, geometry, board)
+    camera = _parse_camera(raw)
     return RobotModel(path=pathlib.Path(path), dh=dh, servo_models=servo_models,
-                      dynamixel=dynamixel, joints=tuple(joints), poses=poses, body=body,
+                      dynamixel=dynamixel, joints=joints, poses=poses, body=body,
                       board=board, drawing_area=area, camera=camera, raw=raw, **geometry)
 
 

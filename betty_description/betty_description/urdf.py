@@ -30,7 +30,6 @@ ARM_PREFIX = {'right': 'r', 'left': 'l'}
 LINK_NAMES = ('shoulder_link', 'upper_arm', 'forearm')
 HEAD_AXES = {'head_pan': (0, 1, 0), 'head_tilt': (0, 0, 1), 'head_swing': (1, 0, 0),
              'mouth': (0, 0, 1)}
-JAW_OFFSET_M = (0.03, -0.03, 0.0)     # as in the twin (mjcf.py): jaw hinge below the face
 
 
 def _f(x) -> str:
@@ -112,13 +111,14 @@ def _arm(robot, m: RobotModel, arm):
 
 def _head(robot, m: RobotModel):
     h = m.body['head_height_m']
+    head = m.body['head']              # the same head parts as the twin's (mjcf.py)
     chain = [('head_pan', 'torso', 'neck', (0, 0, 0)),
              ('head_tilt', 'neck', 'head_tilt_link', (0, h, 0)),
              ('head_swing', 'head_tilt_link', 'head', (0, 0, 0)),
-             ('mouth', 'head', 'jaw', JAW_OFFSET_M)]
+             ('mouth', 'head', 'jaw', tuple(head['jaw_hinge_m']))]
     for name, parent, child, xyz in chain:
-        visuals = [((0, 0.01, 0), (0, 0, 0), 'box', {'size': '0.09 0.08 0.11'})] \
-            if child == 'head' else []
+        visuals = [(tuple(head['box_center_m']), (0, 0, 0), 'box',
+                    {'size': _v(head['box_size_m'])})] if child == 'head' else []
         _link(robot, child, visuals, mass_kg=m.joint(name).model.mass_kg)
         _joint(robot, name, 'revolute', parent, child, xyz=xyz, axis=HEAD_AXES[name],
                model_joint=m.joint(name))

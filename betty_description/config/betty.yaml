@@ -37,10 +37,12 @@ servo_models:
     stall_torque_nm: 1.5          # manual: 16.5 kgf*cm at 12 V
     max_speed_rad_s: 5.34         # manual: 0.196 s / 60 deg at 12 V, no load
     mass_kg: 0.055
+    case_size_m: [0.032, 0.050, 0.040]    # manual: case 32 x 50 x 40 mm (MJCF box x, y, z)
   RX-64:
     stall_torque_nm: 5.3          # manual: 64.4 kgf*cm at 15 V (the paper's lower bound)
     max_speed_rad_s: 6.67         # manual: 0.157 s / 60 deg at 18 V, no load
     mass_kg: 0.125
+    case_size_m: [0.0402, 0.0611, 0.041]  # manual: case 40.2 x 61.1 x 41 mm (MJCF box x, y, z)
 
 # Dynamixel units shared by both models.
 dynamixel:
@@ -89,6 +91,23 @@ body:
   forearm_radius_m: 0.022
   pen_length_m: 0.06                    # pen tip protrudes this far past the forearm geometry
   pen_radius_m: 0.005
+  pen_nib_length_m: 0.01                # estimate: the nib's cylinder past the shaft's round end
+  pen_nib_radius_m: 0.0015              # estimate: the nib's visual radius (the contact is
+                                        #   the sphere twin.pen_tip_radius_m)
+  stand_radius_m: 0.03                  # estimate: the post under the torso box (visual only)
+  stand_length_m: 0.20                  # estimate: it reaches this far below the torso box
+  head:                                 # estimates: the head's parts, each in its MJCF body
+    neck_radius_m: 0.015                # estimate: the neck post (body neck) rises from O ...
+    neck_top_below_tilt_m: 0.045        # estimate: ... to this far below the tilt axis
+    tilt_servo_below_tilt_m: 0.06       # estimate: the tilt servo's centre below the tilt axis
+    box_center_m: [0.0, 0.01, 0.0]      # estimate: the head box in frame head (swing axis)
+    box_size_m: [0.09, 0.08, 0.11]      # estimate: head box depth (x), height (y), width (z)
+    eye_center_m: [0.045, 0.025, 0.025] # estimate: the right eye (+z) in frame head; the left
+                                        #   eye is its mirror image in z
+    eye_radius_m: 0.012                 # estimate
+    jaw_hinge_m: [0.03, -0.03, 0.0]     # estimate: the mouth axis in frame head
+    jaw_box_center_m: [0.012, -0.008, 0.0]  # estimate: the jaw box in frame jaw
+    jaw_box_size_m: [0.024, 0.012, 0.06]    # estimate: jaw box depth, height, width
 
 # The drawing board: a horizontal board in front of and to the right of the right arm (the
 # drawing plane is the XZ-plane of the right-arm frame, paper §4.5). Its top surface is the
@@ -119,12 +138,18 @@ camera:
   width_px: 640
   height_px: 480
   fovy_rad: 0.7853981633974483          # 45 deg vertical field of view (estimate)
+  pos_in_head_m: [0.05, 0.04, 0.0]      # estimate: the lens in frame head, in front of the box
+  # Image right and image up in frame head: right = +z (the robot's right), up = +y, so the
+  # camera looks along the head's +x (head_tracker_node relies on this layout).
+  xyaxes_in_head: [0.0, 0.0, 1.0, 0.0, 1.0, 0.0]
 
 # Digital twin only (read by betty_description/mjcf.py and betty_sim; the robot ignores it).
 # All estimates; the reasoning for each number is in betty_sim/README.md ("Servo model").
 twin:
   timestep_s: 0.002              # physics step (500 Hz): >= 10 steps per servo time constant
-  bridge_rate_hz: 50.0           # rate at which a trajectory is sampled into SYNC_WRITE frames
+  bridge_rate_hz: 50.0           # SYNC_WRITE frames/s: the default `rate_hz` of sim_node and
+                                 # bridge_node alike, the one twin number the robot reads too
+                                 # (betty_description/command_params.py)
   servo_classes:                 # per servo model, joined to servo_models by name
     AX-12:
       compliance_slope_units: 16   # position error [units] at which the drive reaches stall
@@ -147,6 +172,26 @@ twin:
   pen_tip_radius_m: 0.0005       # the nib's contact sphere; its surface is the DH end point
   ink_tolerance_m: 0.001         # the pen inks when its tip is at most this far above the sheet
   sheet_px_per_mm: 4             # raster of the sheet image
+  hand_site_radius_m: 0.004      # the r_hand / l_hand marker spheres (group 5, no physics)
+  scene:                         # the scene around the robot (scene.xml), frame torso
+    floor_y_m: -0.95             # floor height, below the stand
+    floor_half_size_m: 6.0       # the floor plane's half extent along x and z
+    table_thickness_m: 0.03      # the table under the board; its top is the board's bottom
+    table_gap_m: 0.005           # from the torso's front face to the table's near edge
+    table_margin_front_m: 0.15   # the table reaches this far past the board's far edge
+    table_margin_side_m: 0.05    # and this far past the board or the shoulders to each side
+    sheet_lift_m: 0.0002         # the sheet plane above the board top (no z-fighting)
+    sheet_camera_height_m: 0.25  # camera sheet_top looks straight down from this far above
+    sheet_camera_margin: 1.2     # its view spans the drawing area's z extent times this
+    overview_camera:             # camera overview: front right of the robot, on the board
+      pos_m: [0.66, 0.2, 0.7]
+      target_m: [0.12, -0.09, 0.08]
+      fovy_rad: 0.7853981633974483   # 45 deg (estimate)
+    viewer_azimuth_rad: -2.2689280275926285    # the free camera's start: -130 deg ...
+    viewer_elevation_rad: -0.4363323129985824  # ... and -25 deg
+    key_light: {pos_m: [0.6, 1.2, 0.8], dir: [-0.4, -1.0, -0.5]}    # casts the shadows
+    fill_light: {pos_m: [-0.8, 0.8, -0.6], dir: [0.6, -0.6, 0.4]}
+    drum_riser_radius_fraction: 0.6  # a drum pad's riser: this fraction of the pad's radius
 
 # Drum kit of the drumming demo (paper §4.4: Betty played a Wii drum kit through Hydrogen).
 # Flat round pads lying face up. Where the two hands can strike (the planner's reach map,
@@ -187,6 +232,9 @@ sitter:
   center_m: [0.45, 0.08, 0.0]         # estimate
   photo_size_m: [0.36, 0.36]          # estimate
   texture_px: 512
+  board_gap_m: 0.001                  # estimate: the board's front face behind the photo
+  board_thickness_m: 0.01             # estimate: the board behind the photo
+  board_margin_m: 0.01                # estimate: the board reaches this far past the photo
   path:
     amplitude_m: [0.0, 0.04, 0.10]
     period_s: [0.0, 8.0, 12.0]

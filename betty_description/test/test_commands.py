@@ -1,5 +1,5 @@
 """The command path: checks (NaN, inf, limits, speed; reject or clamp), sampling, Moving
-Speed, protocol quantisation."""
+Speed, servo units (the Encoder), protocol quantisation."""
 import numpy as np
 import pytest
 
@@ -339,3 +339,59 @@ def test_link_positions_and_speed_any_shape():
     assert cmd.link_speed(-1.0, unit, 'paper8') == 0
     with pytest.raises(ValueError, match='protocol must be one of'):
         cmd.link_positions([512.0], 'paper9')
+
+
+# -- servo units (the Encoder both ends use) -------------------------------------------------
+ENC = cmd.Encoder(M)
+
+
+def test_goal_positions_clamp_to_limits_and_round_trip():
+    pos = ENC.goal_positions(HOME)
+    assert np.allclose(ENC.positions_to_rad(pos), HOME, atol=M.dynamixel.position_unit_rad)
+    np.testing.assert_array_equal(ENC.positions_to_rad(pos), M.position_to_rad(pos))
+    lim = M.limits_rad()
+    far = ENC.goal_positions(lim[:, 1] + 1.0)
+    assert np.array_equal(far, ENC.goal_positions(lim[:, 1]))
+    # mirrored left arm: raising the joint angle lowers the servo position
+    i = NAMES.index('l_elbow')
+    up = HOME.copy()
+    up[i] += 0.1
+    assert ENC.goal_positions(up)[i] < pos[i]
+    # the same units the twin's quantise gives at full resolution
+    np.testing.assert_array_equal(pos, ENC.quantise('full10', HOME, 1.0)[2])
+    with pytest.raises(ValueError, match='r_elbow'):
+        bad = HOME.copy()
+        bad[NAMES.index('r_elbow')] = float('inf')
+        ENC.goal_positions(bad)
+    with pytest.raises(ValueError, match='expected 10 joint angles'):
+        ENC.goal_positions(HOME[:3])
+
+
+def test_effort_sign_and_scale():
+    loads = [0] * 10
+    r, left = NAMES.index('r_elbow'), NAMES.index('l_elbow')
+    loads[r] = 1023                      # CCW full load on a +1 joint: +stall torque
+    loads[left] = 1023                   # CCW on a mirrored joint: -stall torque
+    loads[0] = 512 | cmd.LOAD_CW_BIT     # CW on the head pan (AX-12): negative
+    tau = ENC.effort_nm(loads)
+    assert tau[r] == pytest.approx(5.3)
+    assert tau[left] == pytest.approx(-5.3)
+    assert tau[0] == pytest.approx(-512 / 1023 * 1.5)
+    assert np.array_equal(ENC.loads(tau), loads)
+
+
+def test_moving_speed_register_never_zero():
+    assert ENC.speed_units(0.0) == 1
+    assert ENC.speed_units(1.0) == 87         # ceil(1 / 0.011624)
+    assert ENC.speed_units(100.0) == cmd.SPEED_MAX
+    assert ENC.speed_rad_s(87) == pytest.approx(87 * M.dynamixel.speed_unit_rad_s)
+    assert ENC.speed_rad_s(0) == float('inf')
+    with pytest.raises(ValueError, match='nan'):
+        ENC.speed_units(float('nan'))
+
+
+def test_frame_lengths_per_protocol():
+    assert cmd.frame_bytes('paper8') == 14      # paper Table 1
+    assert cmd.frame_bytes('full10') == 25
+    with pytest.raises(ValueError, match='protocol must be one of'):
+        cmd.frame_bytes('paper9')

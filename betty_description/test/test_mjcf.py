@@ -1,5 +1,8 @@
-"""The generated MJCF agrees with the DH table, loads, steps cleanly and follows betty.yaml."""
+"""The generated MJCF agrees with the DH table, loads, steps cleanly, follows betty.yaml and
+compiles to the same model as the stored reference files of test/data."""
 import copy
+import pathlib
+import re
 import xml.etree.ElementTree as ET
 
 from betty_description.model import ModelError
@@ -11,10 +14,11 @@ import pytest
 from betty_description import default
 from betty_description import mjcf
 
-try:  # the kinematics package's FK, once it exists; else the DH product written out below
-    from betty_kinematics import fk as kinematics_fk
-except ImportError:
-    kinematics_fk = None
+DATA = pathlib.Path(__file__).parent / 'data'
+REFERENCE_ROBOT = DATA / 'mjcf_reference_betty.xml'
+# scene variant (its reference file mjcf_reference_<name>.xml) -> load_model arguments
+SCENE_VARIANTS = {'scene': {}, 'scene_sitter': {'sitter': True}, 'scene_drums': {'drums': True},
+                  'scene_sitter_drums': {'sitter': True, 'drums': True}}
 
 
 def dh_fk(m, q, arm):
@@ -33,12 +37,6 @@ def dh_fk(m, q, arm):
         D[:, 3, 3] = 1.0
         T = T @ D
     return T[:, :3, 3]
-
-
-def reference_fk(m, q, arm):
-    if kinematics_fk is not None:
-        return np.asarray(kinematics_fk(q, arm=arm))
-    return dh_fk(m, q, arm)
 
 
 @pytest.fixture(scope='module')
@@ -66,7 +64,7 @@ def test_hand_sites_equal_dh_fk(robot, model, arm):
         data.qpos[adr] = q[k]
         mujoco.mj_kinematics(model, data)
         got[k] = data.site_xpos[site]
-    want = reference_fk(robot, q, arm)
+    want = dh_fk(robot, q, arm)
     assert np.max(np.abs(got - want)) < 1e-6
 
 
@@ -180,3 +178,97 @@ def test_missing_twin_section_names_the_key(robot):
     del raw['twin']['servo_classes']['RX-64']
     with pytest.raises(ModelError, match='twin.servo_classes.RX-64'):
         mjcf.robot_xml(parse(raw, robot.path))
+
+
+@pytest.mark.parametrize('edit, key', [
+    (lambda r: r['twin']['scene'].pop('floor_y_m'), 'twin.scene.floor_y_m'),
+    (lambda r: r['twin']['scene']['overview_camera'].pop('target_m'),
+     'twin.scene.overview_camera.target_m'),
+    (lambda r: r['twin']['scene'].update(table_margin_side_m=-0.1),
+     'twin.scene.table_margin_side_m'),
+    (lambda r: r['body']['head'].pop('box_size_m'), 'body.head.box_size_m'),
+    (lambda r: r['body'].update(stand_length_m='long'), 'body.stand_length_m'),
+    (lambda r: r['servo_models']['AX-12'].pop('case_size_m'), 'servo_models.AX-12.case_size_m'),
+    (lambda r: r['camera'].update(xyaxes_in_head=[0, 0, 1]), 'camera.xyaxes_in_head'),
+    (lambda r: r['sitter'].pop('board_margin_m'), 'sitter.board_margin_m'),
+])
+def test_missing_or_bad_mjcf_entry_names_the_key(robot, edit, key):
+    raw = copy.deepcopy(robot.raw)
+    edit(raw)
+    with pytest.raises(ModelError, match=re.escape(key)):
+        mjcf.load_model(parse(raw, robot.path), sitter=True)
+
+
+# -- the generated model equals the stored reference -------------------------------------
+# test/data/mjcf_reference_*.xml is what the f-string generator wrote (commit 6079d88,
+# before the ElementTree builder) for the packaged betty.yaml: the robot file and each scene
+# variant. Both sides are compiled and every array of the two MjModels is compared.
+OBJECTS = {  # element kind -> (MuJoCo object type, MjModel count field)
+    'body': (mujoco.mjtObj.mjOBJ_BODY, 'nbody'), 'joint': (mujoco.mjtObj.mjOBJ_JOINT, 'njnt'),
+    'geom': (mujoco.mjtObj.mjOBJ_GEOM, 'ngeom'), 'site': (mujoco.mjtObj.mjOBJ_SITE, 'nsite'),
+    'actuator': (mujoco.mjtObj.mjOBJ_ACTUATOR, 'nu'),
+    'camera': (mujoco.mjtObj.mjOBJ_CAMERA, 'ncam'), 'light': (mujoco.mjtObj.mjOBJ_LIGHT, 'nlight'),
+    'material': (mujoco.mjtObj.mjOBJ_MATERIAL, 'nmat'),
+    'texture': (mujoco.mjtObj.mjOBJ_TEXTURE, 'ntex'),
+    'sensor': (mujoco.mjtObj.mjOBJ_SENSOR, 'nsensor'), 'key': (mujoco.mjtObj.mjOBJ_KEY, 'nkey'),
+}
+
+
+def element_names(model, kind) -> list:
+    obj, count = OBJECTS[kind]
+    return [mujoco.mj_id2name(model, obj, i) for i in range(getattr(model, count))]
+
+
+def model_differences(got, want, atol=1e-9) -> list:
+    """Every array field of two MjModels that differs (floats by more than `atol`), plus the
+    option and viewer numbers: [] when the models are the same."""
+    out = []
+    for kind in OBJECTS:
+        if element_names(got, kind) != element_names(want, kind):
+            out.append(f'{kind} names: {element_names(got, kind)} != '
+                       f'{element_names(want, kind)}')
+    for field in sorted(f for f in dir(want) if not f.startswith('_')):
+        a, b = getattr(got, field), getattr(want, field)
+        if not isinstance(b, np.ndarray):
+            continue
+        if a.shape != b.shape:
+            out.append(f'{field}: shape {a.shape} != {b.shape}')
+        elif b.dtype.kind == 'f' and not np.allclose(a, b, rtol=0, atol=atol):
+            out.append(f'{field}: differs by {np.max(np.abs(a - b)):.3g}')
+        elif b.dtype.kind != 'f' and not np.array_equal(a, b):
+            out.append(f'{field}: {a.ravel()[:8]} != {b.ravel()[:8]}')
+    for name, a, b in (('opt.timestep', got.opt.timestep, want.opt.timestep),
+                       ('opt.gravity', got.opt.gravity, want.opt.gravity),
+                       ('opt.integrator', got.opt.integrator, want.opt.integrator),
+                       ('vis.azimuth', got.vis.global_.azimuth, want.vis.global_.azimuth),
+                       ('vis.elevation', got.vis.global_.elevation, want.vis.global_.elevation),
+                       ('vis.offwidth', got.vis.global_.offwidth, want.vis.global_.offwidth),
+                       ('vis.offheight', got.vis.global_.offheight, want.vis.global_.offheight)):
+        if not np.allclose(a, b, rtol=0, atol=atol):
+            out.append(f'{name}: {a} != {b}')
+    return out
+
+
+def test_robot_file_compiles_as_the_reference(robot):
+    want = mujoco.MjModel.from_xml_string(REFERENCE_ROBOT.read_text())
+    got = mujoco.MjModel.from_xml_string(mjcf.robot_xml(robot))
+    assert got.nbody == 12 and got.njnt == 10 and got.nu == 10
+    assert model_differences(got, want) == []
+
+
+@pytest.mark.parametrize('variant', sorted(SCENE_VARIANTS))
+def test_scene_compiles_as_the_reference(robot, variant):
+    reference = (DATA / f'mjcf_reference_{variant}.xml').read_text()
+    want = mujoco.MjModel.from_xml_string(
+        reference, {mjcf.ROBOT_FILE: REFERENCE_ROBOT.read_bytes()})
+    got = mjcf.load_model(robot, **SCENE_VARIANTS[variant])
+    assert got.ncam == 3 and got.ngeom > 30
+    assert model_differences(got, want) == []
+
+
+def test_model_comparison_sees_a_changed_length(robot):
+    raw = copy.deepcopy(robot.raw)
+    raw['body']['head']['box_size_m'][0] += 1e-6
+    got = mujoco.MjModel.from_xml_string(mjcf.robot_xml(parse(raw, robot.path)))
+    want = mujoco.MjModel.from_xml_string(REFERENCE_ROBOT.read_text())
+    assert any(d.startswith('geom_size') for d in model_differences(got, want))

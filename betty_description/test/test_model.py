@@ -118,6 +118,25 @@ def test_wrong_type_or_value_is_named(edit, key):
         parse(mutated(edit))
 
 
+def test_first_bad_section_is_the_one_named():
+    def edit(raw):
+        raw['camera'].pop('fovy_rad')
+        raw['poses']['home'].update(r_wrist=0.0)
+        raw['geometry'].pop('l1_m')
+    with pytest.raises(ModelError, match=re.escape('geometry.l1_m')):
+        parse(mutated(edit))
+    with pytest.raises(ModelError, match=re.escape('dh.left[2].d_m')):
+        parse(mutated(lambda r: r['dh']['left'][2].update(d_m=False)))
+
+
+def test_parse_keeps_every_section():
+    again = parse(copy.deepcopy(M.raw), M.path)
+    for field in ('l0_m', 'l1_m', 't0_m', 't1_m', 'dh', 'servo_models', 'dynamixel', 'joints',
+                  'poses', 'body', 'board', 'drawing_area', 'camera'):
+        assert getattr(again, field) == getattr(M, field), field
+    assert again.dh['left'][1] == M.dh['left'][1] and again.dh['left'][1].a_m == M.l0_m
+
+
 def test_limit_min_above_max_is_named():
     with pytest.raises(ModelError, match=re.escape('joints[5](r_shoulder_lateral).min_rad')):
         parse(mutated(set_joint('r_shoulder_lateral', min_rad=1.0, max_rad=0.5)))

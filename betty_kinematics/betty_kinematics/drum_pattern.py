@@ -154,91 +154,125 @@ def _parse_xml(text: str, name: str):
     return builder.close(), lines
 
 
+class _SongXml:
+    """Where-am-I and required-child lookups on one parsed .h2song (for error messages)."""
+
+    def __init__(self, name: str, lines: dict):
+        self.name = name
+        self.lines = lines
+
+    def at(self, elem) -> str:
+        """'file:line' of `elem`, '?' for the line if unknown."""
+        return f'{self.name}:{self.lines.get(id(elem), "?")}'
+
+    def line(self, elem):
+        """Line number of `elem`, '?' if unknown."""
+        return self.lines.get(id(elem), '?')
+
+    def child_text(self, elem, tag, default=None):
+        """(stripped text, element) of `elem`'s <tag>; (default, elem) if it has none and a
+        default is given, else PatternError."""
+        c = elem.find(tag)
+        if c is None or c.text is None or not c.text.strip():
+            if default is not None:
+                return default, elem
+            raise PatternError(f'{self.at(elem)}: <{elem.tag}> has no <{tag}>')
+        return c.text.strip(), c
+
+
 def parse_h2song(text: str, kit=None, mapping=None, name: str = '<h2song>') -> Pattern:
     """Hydrogen song XML -> Pattern (see the module docstring)."""
     kit = kit or _default_model().drum_kit()
     pads = PadMap(kit, mapping)
     root, lines = _parse_xml(text, name)
-
-    def at(elem) -> str:
-        return f'{name}:{lines.get(id(elem), "?")}'
-
+    xml = _SongXml(name, lines)
     if root.tag != 'song':
-        raise PatternError(f'{at(root)}: root element <{root.tag}>, expected <song> '
+        raise PatternError(f'{xml.at(root)}: root element <{root.tag}>, expected <song> '
                            '(a Hydrogen .h2song file)')
-
-    def child_text(elem, tag, default=None):
-        c = elem.find(tag)
-        if c is None or c.text is None or not c.text.strip():
-            if default is not None:
-                return default, elem
-            raise PatternError(f'{at(elem)}: <{elem.tag}> has no <{tag}>')
-        return c.text.strip(), c
-
-    bpm_text, bpm_elem = child_text(root, 'bpm')
-    bpm = _check_bpm(bpm_text, f'{at(bpm_elem)} <bpm>')
-    swing_text, swing_elem = child_text(root, 'swing_factor', '0')
-    swing = _check_swing(swing_text, f'{at(swing_elem)} <swing_factor>')
+    bpm_text, bpm_elem = xml.child_text(root, 'bpm')
+    bpm = _check_bpm(bpm_text, f'{xml.at(bpm_elem)} <bpm>')
+    swing_text, swing_elem = xml.child_text(root, 'swing_factor', '0')
+    swing = _check_swing(swing_text, f'{xml.at(swing_elem)} <swing_factor>')
     tick_s = 60.0 / (bpm * TICKS_PER_BEAT)
+    instruments = _h2_instruments(root, xml)
+    patterns = {}
+    for pat in root.iterfind('patternList/pattern'):
+        pname, _ = xml.child_text(pat, 'name')
+        patterns[pname] = _h2_pattern(pat, pname, xml, instruments, pads, kit)
+    out, song_ticks = _h2_sequence(root, xml, patterns, swing, tick_s)
+    return Pattern(bpm, swing, tuple(out), song_ticks * tick_s, name)
 
+
+def _h2_instruments(root, xml: _SongXml) -> dict:
+    """The <instrumentList> -> {Hydrogen id: instrument name}."""
     instruments = {}
     for inst in root.iterfind('instrumentList/instrument'):
-        id_text, id_elem = child_text(inst, 'id')
+        id_text, id_elem = xml.child_text(inst, 'id')
         try:
             inst_id = int(id_text)
         except ValueError:
-            raise PatternError(f'{at(id_elem)}: instrument id {id_text!r} is not an '
+            raise PatternError(f'{xml.at(id_elem)}: instrument id {id_text!r} is not an '
                                'integer') from None
-        inst_name, _ = child_text(inst, 'name', f'instrument {inst_id}')
+        inst_name, _ = xml.child_text(inst, 'name', f'instrument {inst_id}')
         instruments[inst_id] = inst_name
+    return instruments
 
-    patterns = {}
-    for pat in root.iterfind('patternList/pattern'):
-        pname, _ = child_text(pat, 'name')
-        size_text, size_elem = child_text(pat, 'size', str(4 * TICKS_PER_BEAT))
-        try:
-            size = int(size_text)
-        except ValueError:
-            raise PatternError(f'{at(size_elem)}: pattern "{pname}" <size> {size_text!r} is '
-                               'not an integer number of ticks') from None
-        if size <= 0:
-            raise PatternError(f'{at(size_elem)}: pattern "{pname}" <size> {size} must be > 0')
-        notes = []
-        for note in pat.iterfind('noteList/note'):
-            pos_text, pos_elem = child_text(note, 'position')
-            inst_text, inst_elem = child_text(note, 'instrument')
-            vel_text, vel_elem = child_text(note, 'velocity', '0.8')
-            lag_text, _ = child_text(note, 'leadlag', '0')
-            try:
-                pos, inst_id = int(pos_text), int(inst_text)
-                vel, lag = float(vel_text), float(lag_text)
-            except ValueError:
-                raise PatternError(f'{at(note)}: note with a non-numeric position, instrument, '
-                                   f'velocity or leadlag ({pos_text!r}, {inst_text!r}, '
-                                   f'{vel_text!r}, {lag_text!r})') from None
-            if not 0 <= pos < size:
-                raise PatternError(f'{at(pos_elem)}: note position {pos} outside pattern '
-                                   f'"{pname}" of {size} ticks')
-            if inst_id not in instruments:
-                raise PatternError(f'{at(inst_elem)}: unknown instrument id {inst_id} in '
-                                   f'pattern "{pname}" (the instrumentList has ids '
-                                   f'{sorted(instruments)})')
-            inst_name = instruments[inst_id]
-            pad = pads.pad(inst_name, inst_id)
-            if pad is None:
-                raise PatternError(f'{at(inst_elem)}: unknown instrument "{inst_name}" (id '
-                                   f'{inst_id}) in pattern "{pname}": no pad plays it; map '
-                                   f'it to one of {", ".join(kit.pad_names)} (known '
-                                   f'instruments: {pads.known()})')
-            if not (math.isfinite(vel) and 0.0 <= vel <= 1.0):
-                raise PatternError(f'{at(vel_elem)}: note velocity {vel_text} outside 0..1')
-            notes.append((pos, pad, vel, inst_name, lines.get(id(note), '?'),
-                          max(-1.0, min(1.0, lag))))
-        patterns[pname] = (size, notes)
 
+def _h2_pattern(pat, pname, xml: _SongXml, instruments, pads, kit) -> tuple:
+    """One <pattern> -> (size [ticks], [(position, pad, velocity, instrument, line,
+    leadlag)]), every note checked."""
+    size_text, size_elem = xml.child_text(pat, 'size', str(4 * TICKS_PER_BEAT))
+    try:
+        size = int(size_text)
+    except ValueError:
+        raise PatternError(f'{xml.at(size_elem)}: pattern "{pname}" <size> {size_text!r} is '
+                           'not an integer number of ticks') from None
+    if size <= 0:
+        raise PatternError(f'{xml.at(size_elem)}: pattern "{pname}" <size> {size} must be > 0')
+    notes = [_h2_note(note, pname, size, xml, instruments, pads, kit)
+             for note in pat.iterfind('noteList/note')]
+    return size, notes
+
+
+def _h2_note(note, pname, size, xml: _SongXml, instruments, pads, kit) -> tuple:
+    """One <note> of pattern `pname` -> (position, pad, velocity, instrument name, line,
+    leadlag clipped to -1..1); PatternError for a bad value or an unplayable instrument."""
+    pos_text, pos_elem = xml.child_text(note, 'position')
+    inst_text, inst_elem = xml.child_text(note, 'instrument')
+    vel_text, vel_elem = xml.child_text(note, 'velocity', '0.8')
+    lag_text, _ = xml.child_text(note, 'leadlag', '0')
+    try:
+        pos, inst_id = int(pos_text), int(inst_text)
+        vel, lag = float(vel_text), float(lag_text)
+    except ValueError:
+        raise PatternError(f'{xml.at(note)}: note with a non-numeric position, instrument, '
+                           f'velocity or leadlag ({pos_text!r}, {inst_text!r}, '
+                           f'{vel_text!r}, {lag_text!r})') from None
+    if not 0 <= pos < size:
+        raise PatternError(f'{xml.at(pos_elem)}: note position {pos} outside pattern '
+                           f'"{pname}" of {size} ticks')
+    if inst_id not in instruments:
+        raise PatternError(f'{xml.at(inst_elem)}: unknown instrument id {inst_id} in '
+                           f'pattern "{pname}" (the instrumentList has ids '
+                           f'{sorted(instruments)})')
+    inst_name = instruments[inst_id]
+    pad = pads.pad(inst_name, inst_id)
+    if pad is None:
+        raise PatternError(f'{xml.at(inst_elem)}: unknown instrument "{inst_name}" (id '
+                           f'{inst_id}) in pattern "{pname}": no pad plays it; map '
+                           f'it to one of {", ".join(kit.pad_names)} (known '
+                           f'instruments: {pads.known()})')
+    if not (math.isfinite(vel) and 0.0 <= vel <= 1.0):
+        raise PatternError(f'{xml.at(vel_elem)}: note velocity {vel_text} outside 0..1')
+    return pos, pad, vel, inst_name, xml.line(note), max(-1.0, min(1.0, lag))
+
+
+def _h2_sequence(root, xml: _SongXml, patterns, swing, tick_s) -> tuple:
+    """The <patternSequence> -> (notes sorted by time and pad, song length [ticks]); each
+    <group> is a column as long as its longest pattern."""
     groups = list(root.iterfind('patternSequence/group'))
     if not groups:
-        raise PatternError(f'{at(root)}: the <patternSequence> is empty: nothing to play')
+        raise PatternError(f'{xml.at(root)}: the <patternSequence> is empty: nothing to play')
     out = []
     column_start_tick = 0.0
     for group in groups:
@@ -249,8 +283,8 @@ def parse_h2song(text: str, kit=None, mapping=None, name: str = '<h2song>') -> P
         for e in ids:
             pname = (e.text or '').strip()
             if pname not in patterns:
-                raise PatternError(f'{at(e)}: <patternID> "{pname}" names no pattern of the '
-                                   f'<patternList> ({", ".join(sorted(patterns))})')
+                raise PatternError(f'{xml.at(e)}: <patternID> "{pname}" names no pattern of '
+                                   f'the <patternList> ({", ".join(sorted(patterns))})')
             size, notes = patterns[pname]
             length = max(length, size)
             for pos, pad, vel, inst_name, line, lag in notes:
@@ -262,7 +296,7 @@ def parse_h2song(text: str, kit=None, mapping=None, name: str = '<h2song>') -> P
                                 f'pattern "{pname}" note at line {line}, tick {pos}'))
         column_start_tick += length
     out.sort(key=lambda n: (n.t_s, n.pad))
-    return Pattern(bpm, swing, tuple(out), column_start_tick * tick_s, name)
+    return out, column_start_tick
 
 
 # -- text grid -----------------------------------------------------------------------------

@@ -506,52 +506,133 @@ def plan(pattern, model=None, params=None, start_q=None) -> DrumPlan:
     params = (params or StrikeParams()).validate()
     kit, geo = _geometries(model, params)
     names = tuple(kit.names['right'] + kit.names['left'])
+    lines = _start_lines(kit, start_q)
+    schedule = _Schedule(kit, params, geo, list(pattern.notes), lines)
+    for group in schedule.groups():
+        schedule.add_group(group)
+    infeasible = sorted(schedule.infeasible, key=lambda x: x.index)
+    strikes = sorted(schedule.strikes, key=lambda s: s.index)
+    offset = schedule.offset
+    if infeasible:
+        return DrumPlan(names, np.zeros(0), np.zeros((0, 6)), tuple(strikes),
+                        tuple(infeasible), offset, params)
+    t, q = _sample_timelines(lines)
+    clash = _arm_clashes(model, params, t, q, strikes)
+    if clash:
+        return DrumPlan(names, np.zeros(0), np.zeros((0, 6)), tuple(strikes), clash, offset,
+                        params)
+    return DrumPlan(names, t, q, tuple(strikes), (), offset, params)
+
+
+def _start_lines(kit: _Kit, start_q) -> dict:
+    """(6,) start joint angles (None: home) -> {arm: _ArmTimeline}; ValueError if malformed."""
     if start_q is None:
         start_q = np.concatenate([kit.home['right'], kit.home['left']])
     start_q = np.asarray(start_q, float)
     if start_q.shape != (6,) or not np.all(np.isfinite(start_q)):
         raise ValueError(f'start_q must be 6 finite joint angles, got {start_q!r}')
-    lines = {'right': _ArmTimeline(kit, 'right', start_q[:3]),
-             'left': _ArmTimeline(kit, 'left', start_q[3:])}
-    notes = list(pattern.notes)
-    known = set(model.drum_kit().pad_names)
-    infeasible = []
-    # the pattern's time 0 on the trajectory's clock: every arm can reach its first pad
-    first = {}
-    for i, n in enumerate(notes):
-        for arm in ARMS:
-            if n.pad in known and geo[(arm, n.pad)] is not None:
-                first.setdefault(arm, geo[(arm, n.pad)])
-    lead = max([lines[a].needed_s(g) for a, g in first.items()] + [0.0])
-    offset = math.ceil((lead + params.lead_in_s + params.lead_s) * 10.0) / 10.0
+    return {'right': _ArmTimeline(kit, 'right', start_q[:3]),
+            'left': _ArmTimeline(kit, 'left', start_q[3:])}
 
-    def strike_of(arm, k):
-        return strike_for(kit, geo[(arm, notes[k].pad)], notes[k].velocity)
 
-    strikes = []
-    i = 0
-    while i < len(notes):
-        j = i
-        while j + 1 < len(notes) and notes[j + 1].t_s - notes[i].t_s < SAME_TIME_S:
-            j += 1
-        group = list(range(i, j + 1))
-        i = j + 1
+def _sample_timelines(lines) -> tuple:
+    """Both arms home, then sampled on one clock -> (t (K,) [s], q (K, 6) [rad])."""
+    end = max(lines[a].go_home() for a in ARMS)
+    t = np.unique(np.concatenate([lines['right'].t, lines['left'].t,
+                                  np.arange(0.0, end, 0.02), [end]]))
+    t = t[np.concatenate([np.diff(t) > 1e-6, [True]])]     # the later of near-equal times
+    q = np.concatenate([lines['right'].sample(t), lines['left'].sample(t)], -1)
+    return t, q
+
+
+class _Schedule:
+    """Arm choice of `plan` (module docstring, step 3): the notes, group by group in time
+    order, onto the arms' timelines; collects the Strikes and the Infeasible notes."""
+
+    def __init__(self, kit, params, geo, notes, lines):
+        self.kit, self.params, self.geo, self.notes, self.lines = kit, params, geo, notes, lines
+        self.known = set(kit.model.drum_kit().pad_names)
+        self.strikes = []
+        self.infeasible = []
+        self.offset = self._pattern_offset()
+
+    def _pattern_offset(self) -> float:
+        """The pattern's time 0 on the trajectory's clock: every arm can reach its first pad."""
+        first = {}
+        for n in self.notes:
+            for arm in ARMS:
+                if n.pad in self.known and self.geo[(arm, n.pad)] is not None:
+                    first.setdefault(arm, self.geo[(arm, n.pad)])
+        lead = max([self.lines[a].needed_s(g) for a, g in first.items()] + [0.0])
+        p = self.params
+        return math.ceil((lead + p.lead_in_s + p.lead_s) * 10.0) / 10.0
+
+    def strike_of(self, arm, k):
+        """The strike of note k on `arm` at the note's velocity."""
+        n = self.notes[k]
+        return strike_for(self.kit, self.geo[(arm, n.pad)], n.velocity)
+
+    def groups(self):
+        """Lists of note indices played together (within SAME_TIME_S of the group's first)."""
+        notes = self.notes
+        i = 0
+        while i < len(notes):
+            j = i
+            while j + 1 < len(notes) and notes[j + 1].t_s - notes[i].t_s < SAME_TIME_S:
+                j += 1
+            yield list(range(i, j + 1))
+            i = j + 1
+
+    def add_group(self, group):
+        """Plays what it can of one group; every note it cannot play becomes Infeasible."""
+        playable = self._playable(group)
+        best = self._best_assignment(playable)
+        played = set()
+        if best is not None:
+            _, chosen, arms = best
+            for (k, _), arm in zip(chosen, arms):
+                n = self.notes[k]
+                g = self.strike_of(arm, k)
+                t_beat = self.offset + n.t_s
+                self.lines[arm].add_strike(g, t_beat - self.params.lead_s)
+                self.strikes.append(Strike(k, n, arm, n.pad, t_beat, g.point_m.copy(),
+                                           g.speed_m_s))
+                played.add(k)
+        for k, arms in playable:
+            if k in played:
+                continue
+            if len(group) > len(ARMS) and best is not None and len(best[1]) == len(ARMS):
+                self.infeasible.append(Infeasible(
+                    k, self.notes[k], 'too_many_at_once', math.inf, 0.0,
+                    f'{len(group)} notes at once, Betty has {len(ARMS)} hands'))
+                continue
+            self.infeasible.append(self._too_close(k, arms))
+
+    def _playable(self, group) -> list:
+        """[(note index, arms that reach its pad)] of the group; the rest (a second note on
+        one pad, an unknown or unreachable pad) recorded as Infeasible."""
         playable = []
         pads_now = set()
         for k in group:
-            n = notes[k]
+            n = self.notes[k]
             if n.pad in pads_now:
-                infeasible.append(Infeasible(k, n, 'too_many_at_once', math.inf, 0.0,
-                                             f'a second note on pad {n.pad} at the same time'))
+                self.infeasible.append(Infeasible(
+                    k, n, 'too_many_at_once', math.inf, 0.0,
+                    f'a second note on pad {n.pad} at the same time'))
                 continue
             pads_now.add(n.pad)
-            arms = [a for a in ARMS if n.pad in known and geo[(a, n.pad)] is not None]
+            arms = [a for a in ARMS if n.pad in self.known and self.geo[(a, n.pad)] is not None]
             if not arms:
-                why = (f'no pad {n.pad!r} in the drum kit' if n.pad not in known
+                why = (f'no pad {n.pad!r} in the drum kit' if n.pad not in self.known
                        else f'neither arm reaches pad {n.pad}')
-                infeasible.append(Infeasible(k, n, 'unreachable', math.inf, 0.0, why))
+                self.infeasible.append(Infeasible(k, n, 'unreachable', math.inf, 0.0, why))
             else:
                 playable.append((k, arms))
+        return playable
+
+    def _best_assignment(self, playable):
+        """(travel cost, chosen [(k, arms)], arm per chosen note) that plays the most notes
+        in time with the arms apart, least travel first; None if no note fits."""
         best = None
         # try to play as many notes of the group as possible (2 arms: at most 2 notes)
         for size in range(min(len(playable), len(ARMS)), 0, -1):
@@ -559,70 +640,47 @@ def plan(pattern, model=None, params=None, start_q=None) -> DrumPlan:
                 for arms in itertools.product(*[a for _, a in chosen]):
                     if len(set(arms)) < len(arms):
                         continue
-                    cost, fits = 0.0, True
-                    for (k, _), arm in zip(chosen, arms):
-                        g = strike_of(arm, k)
-                        beat = offset + notes[k].t_s - params.lead_s
-                        need = lines[arm].needed_s(g)
-                        if beat - lines[arm].free_s < need - 1e-9:
-                            fits = False
-                            break
-                        cost += sum(d for _, d in lines[arm].travel(g))
-                    if fits and not _arms_apart(kit, chosen, arms, strike_of, lines):
-                        fits = False
-                    if fits and (best is None or cost < best[0]):
+                    cost = self._travel_cost(chosen, arms)
+                    if cost is not None and not _arms_apart(self.kit, chosen, arms,
+                                                            self.strike_of, self.lines):
+                        cost = None
+                    if cost is not None and (best is None or cost < best[0]):
                         best = (cost, chosen, arms)
             if best is not None:
                 break
-        played = set()
-        if best is not None:
-            _, chosen, arms = best
-            for (k, _), arm in zip(chosen, arms):
-                n = notes[k]
-                g = strike_of(arm, k)
-                t_beat = offset + n.t_s
-                lines[arm].add_strike(g, t_beat - params.lead_s)
-                strikes.append(Strike(k, n, arm, n.pad, t_beat, g.point_m.copy(),
-                                      g.speed_m_s))
-                played.add(k)
-        for k, arms in playable:
-            if k in played:
-                continue
-            n = notes[k]
-            if len(group) > len(ARMS) and best is not None and len(best[1]) == len(ARMS):
-                infeasible.append(Infeasible(
-                    k, n, 'too_many_at_once', math.inf, 0.0,
-                    f'{len(group)} notes at once, Betty has {len(ARMS)} hands'))
-                continue
-            beat = offset + n.t_s - params.lead_s
-            # the arm closest to being free explains the conflict: the time it needs from
-            # its previous note to this one, and the time the pattern gives it
-            options = [(lines[a].free_s - lines[a].last_cross_s
-                        + lines[a].needed_s(strike_of(a, k)), beat - lines[a].last_cross_s, a)
-                       for a in arms]
-            need, have, arm = min(options, key=lambda o: o[0] - o[1])
-            prev = [s for s in strikes if s.arm == arm]
-            before = f'note {prev[-1].index} on the {arm} arm' if prev else f'{arm} arm'
-            infeasible.append(Infeasible(
-                k, n, 'too_close', need, max(have, 0.0),
-                f'{arm} arm after {before}; '
-                + ('the other arm is busy too' if len(arms) > 1 else
-                   f'only the {arm} arm reaches {n.pad}')))
-    infeasible.sort(key=lambda x: x.index)
-    strikes.sort(key=lambda s: s.index)
-    if infeasible:
-        return DrumPlan(names, np.zeros(0), np.zeros((0, 6)), tuple(strikes),
-                        tuple(infeasible), offset, params)
-    end = max(lines[a].go_home() for a in ARMS)
-    t = np.unique(np.concatenate([lines['right'].t, lines['left'].t,
-                                  np.arange(0.0, end, 0.02), [end]]))
-    t = t[np.concatenate([np.diff(t) > 1e-6, [True]])]     # the later of near-equal times
-    q = np.concatenate([lines['right'].sample(t), lines['left'].sample(t)], -1)
-    clash = _arm_clashes(model, params, t, q, strikes)
-    if clash:
-        return DrumPlan(names, np.zeros(0), np.zeros((0, 6)), tuple(strikes), clash, offset,
-                        params)
-    return DrumPlan(names, t, q, tuple(strikes), (), offset, params)
+        return best
+
+    def _travel_cost(self, chosen, arms):
+        """Summed travel time [s] of the chosen notes on those arms, None if one does not
+        fit in time after its arm's previous strike."""
+        cost = 0.0
+        for (k, _), arm in zip(chosen, arms):
+            g = self.strike_of(arm, k)
+            beat = self.offset + self.notes[k].t_s - self.params.lead_s
+            line = self.lines[arm]
+            if beat - line.free_s < line.needed_s(g) - 1e-9:
+                return None
+            cost += sum(d for _, d in line.travel(g))
+        return cost
+
+    def _too_close(self, k, arms) -> Infeasible:
+        """Why note k (reached by `arms`) could not be played in time."""
+        n = self.notes[k]
+        lines = self.lines
+        beat = self.offset + n.t_s - self.params.lead_s
+        # the arm closest to being free explains the conflict: the time it needs from
+        # its previous note to this one, and the time the pattern gives it
+        options = [(lines[a].free_s - lines[a].last_cross_s
+                    + lines[a].needed_s(self.strike_of(a, k)), beat - lines[a].last_cross_s, a)
+                   for a in arms]
+        need, have, arm = min(options, key=lambda o: o[0] - o[1])
+        prev = [s for s in self.strikes if s.arm == arm]
+        before = f'note {prev[-1].index} on the {arm} arm' if prev else f'{arm} arm'
+        return Infeasible(
+            k, n, 'too_close', need, max(have, 0.0),
+            f'{arm} arm after {before}; '
+            + ('the other arm is busy too' if len(arms) > 1 else
+               f'only the {arm} arm reaches {n.pad}'))
 
 
 def _arms_apart(kit, chosen, arms, strike_of, lines) -> bool:

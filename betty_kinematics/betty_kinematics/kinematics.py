@@ -319,22 +319,52 @@ def ik(p, arm: str = 'right', q_prev=None, model=None, tol_m: float = 1e-9,
 def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, sols_out,
               sols_ok_out, branch_out):
     """IK of one block of points, written into the out arrays (see README, "Derivation")."""
-    l0, l1 = c.l0_m, c.l1_m
     px = p[:, 0] - c.shoulder_m[0]
     py = p[:, 1] - c.shoulder_m[1]
     pz = p[:, 2] - c.shoulder_m[2]
-    m = px.shape[0]
-    # the reference pose per joint: a scalar (home) or an own (m,) column
-    if ref is None:
-        refs = [float(v) for v in c.home_rad]
-        ref_finite = True
-    else:
-        refs = [np.array(ref[:, j], dtype=float) for j in range(3)]
-        ref_finite = np.isfinite(refs[0]) & np.isfinite(refs[1]) & np.isfinite(refs[2])
-        for j in range(3):          # absurd (finite) references must not overflow distances
-            np.clip(refs[j], c.limits_rad[j, 0] - TWO_PI, c.limits_rad[j, 1] + TWO_PI,
-                    out=refs[j])
+    refs, ref_finite = _block_refs(c, ref)
+    r2, finite, all_finite = _sanitise_block(c, px, py, pz, refs, ref_finite)
+    c3, t3, hs, rho, too_far, too_close = _elbow(c, r2, tol_m)
+    xy2, w, axis_hole = _upper_arm_projection(c, px, py, pz, r2, c3, t3, hs, rho, tol_m)
+    thetas = _candidate_angles(c, px, py, pz, xy2, w, hs, rho, t3, refs)
 
+    geometric = ~(too_far | too_close | axis_hole)
+    if not all_finite:
+        geometric &= finite
+    per_joint = _wrap_and_clip(c, thetas, refs, tol_rad, sols_out)
+    best = _choose_nearest(geometric, per_joint, refs, sols_out, q_out, sols_ok_out)
+    solved = best >= 0
+    ok_out[:] = solved
+    branch_out[:] = best
+
+    reason = np.where(solved, IkReason.OK, IkReason.JOINT_LIMITS).astype(np.int8)
+    reason[axis_hole] = IkReason.SHOULDER_AXIS
+    reason[too_close] = IkReason.TOO_CLOSE
+    reason[too_far] = IkReason.TOO_FAR
+    if not all_finite:
+        reason[~finite] = IkReason.NOT_FINITE
+        for j in range(3):
+            sols_out[:, j, ~finite] = np.broadcast_to(refs[j], (px.shape[0],))[~finite]
+    reason_out[:] = reason
+
+
+def _block_refs(c: ArmChain, ref):
+    """Reference pose per joint -> (refs, ref_finite): refs[j] the home scalar (ref None) or
+    an own (m,) column clipped to the limits +- 2 pi; ref_finite True or (m,) bool."""
+    if ref is None:
+        return [float(v) for v in c.home_rad], True
+    refs = [np.array(ref[:, j], dtype=float) for j in range(3)]
+    ref_finite = np.isfinite(refs[0]) & np.isfinite(refs[1]) & np.isfinite(refs[2])
+    for j in range(3):          # absurd (finite) references must not overflow distances
+        np.clip(refs[j], c.limits_rad[j, 0] - TWO_PI, c.limits_rad[j, 1] + TWO_PI,
+                out=refs[j])
+    return refs, ref_finite
+
+
+def _sanitise_block(c: ArmChain, px, py, pz, refs, ref_finite):
+    """(m,) shoulder-relative target -> (r2 = |p|^2, finite mask, all finite?); replaces bad
+    targets (in px, py, pz, r2) and non-finite references (in refs) in place."""
+    l0, l1 = c.l0_m, c.l1_m
     # Non-finite targets (or references) are replaced by a harmless point, flagged, and
     # never reach a sqrt/arccos, so no numpy warning can escape. A finite target so far
     # away that |p|^2 overflows is replaced by a point beyond reach (TOO_FAR).
@@ -342,7 +372,6 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
         r2 = px * px + py * py + pz * pz
     finite = np.isfinite(r2) & ref_finite
     all_finite = bool(finite.all())
-    huge = None
     if not all_finite:
         huge = ~np.isfinite(r2) & np.isfinite(px) & np.isfinite(py) & np.isfinite(pz)
         finite |= huge & ref_finite
@@ -351,11 +380,16 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
         bad = ~finite
         px[bad], py[bad], pz[bad] = l0 + l1, 0.0, 0.0
         r2[bad] = (l0 + l1) ** 2
-        if ref is not None:
+        if ref_finite is not True:          # own reference columns
             for j in range(3):
                 refs[j][~ref_finite] = c.home_rad[j]
+    return r2, finite, all_finite
 
-    # Elbow from the law of cosines on the shoulder-elbow-tip triangle.
+
+def _elbow(c: ArmChain, r2, tol_m):
+    """(m,) r2 -> (c3 = cos q3 clipped to [-1, 1], t3 = |q3|, hs = |h|, rho, too_far,
+    too_close), the elbow from the law of cosines on the shoulder-elbow-tip triangle."""
+    l0, l1 = c.l0_m, c.l1_m
     two_l0l1 = 2.0 * l0 * l1
     c3 = (r2 - (l0 * l0 + l1 * l1)) * (1.0 / two_l0l1)
     c3_max = ((c.reach_max_m + tol_m) ** 2 - l0 * l0 - l1 * l1) / two_l0l1
@@ -366,12 +400,18 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
     t3 = np.arccos(c3)                               # elbow magnitude, [0, pi]
     hs = l1 * np.sqrt((1.0 - c3) * (1.0 + c3))       # |h| = l1 |sin q3|
     rho = l0 + l1 * c3
+    return c3, t3, hs, rho, too_far, too_close
 
+
+def _upper_arm_projection(c: ArmChain, px, py, pz, r2, c3, t3, hs, rho, tol_m):
+    """-> (xy2 = px^2 + py^2, w = |rho cos q2|, axis_hole mask), all (m,); snaps cone points
+    at the poles onto the sphere, updating c3, t3, hs and rho there in place."""
     # Projection of the upper arm on the shoulder xy-plane: w = |rho cos q2|, from
     # w^2 = xy^2 - h^2 = rho^2 - z^2 (equal in exact arithmetic). The form with the smaller
     # terms is the accurate one: rho^2 - z^2 near the shoulder-lateral axis (rho^2 + z^2 <
     # r^2), xy^2 - h^2 near the shoulder-frontal axis. Negative = inside the cone about the
     # frontal axis that the arm cannot reach.
+    l0, l1 = c.l0_m, c.l1_m
     xy2 = px * px + py * py
     rho2, pz2 = rho * rho, pz * pz
     use_rho = rho2 + pz2 < r2
@@ -390,8 +430,12 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
             t3[snap] = math.acos(c3_snap)
             w2[snap] = xy2[snap]
             axis_hole[snap] = False
-    w = np.sqrt(np.maximum(w2, 0.0))
+    return xy2, np.sqrt(np.maximum(w2, 0.0)), axis_hole
 
+
+def _candidate_angles(c: ArmChain, px, py, pz, xy2, w, hs, rho, t3, refs):
+    """-> (theta1, theta2, theta3): per joint the raw angles of the four branches in
+    BRANCHES order, (m,) each, free joints at singular points taken from the reference."""
     psi = np.arctan2(py, px)
     alpha = np.arctan2(hs, w)                        # [0, pi/2]
     beta = np.arctan2(pz, w)
@@ -406,6 +450,7 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
     # q2 when the elbow folds the tip onto the shoulder-lateral axis (rho = 0). Take the
     # reference's angle, clipped to the limits.
     lim = c.limits_rad
+    m = px.shape[0]
     free1 = xy2 < 1e-24
     free2 = np.abs(rho) < 1e-12
     theta1 = (psi - alpha, psi + alpha, psi - math.pi + alpha, psi + math.pi - alpha)
@@ -419,22 +464,26 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
         q2_free = np.clip(np.broadcast_to(refs[1], (m,))[free2], lim[1, 0], lim[1, 1])
         t2_reg[free2] = q2_free
         t2_flip[free2] = q2_free
+    return theta1, theta2, theta3
 
-    geometric = ~(too_far | too_close | axis_hole)
-    if not all_finite:
-        geometric &= finite
+
+def _wrap_and_clip(c: ArmChain, thetas, refs, tol_rad, sols_out):
+    """Fills sols_out (4, 3, m) with the wrapped, clipped candidates -> per_joint[j][k] =
+    (clipped angle, within the limits +- tol_rad, squared distance to the reference)."""
+    lim = c.limits_rad
     center = lim.mean(axis=1)
     # Wrap, limit-check and clip each distinct candidate angle once: q1 differs in all four
     # branches, q2 only between regular and flipped, q3 only between the elbow signs.
+    theta1, theta2, theta3 = thetas
     distinct = ((theta1, (0, 1, 2, 3)), (theta2, (0, 0, 2, 2)), (theta3, (0, 1, 0, 1)))
     per_joint = []
-    for j, (thetas, use) in enumerate(distinct):
+    for j, (joint_thetas, use) in enumerate(distinct):
         lo, hi = lim[j]
         done = {}
         for k in range(4):
             if use[k] in done:
                 continue
-            theta = thetas[k]
+            theta = joint_thetas[k]
             rlo, rhi = _RAW_RANGES[j][k]
             if not (rlo >= center[j] - math.pi and rhi <= center[j] + math.pi):
                 theta = theta - center[j]
@@ -452,6 +501,13 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
     sols_out[3, 1] = sols_out[2, 1]
     sols_out[2, 2] = sols_out[0, 2]
     sols_out[3, 2] = sols_out[1, 2]
+    return per_joint
+
+
+def _choose_nearest(geometric, per_joint, refs, sols_out, q_out, sols_ok_out):
+    """Fills sols_ok_out (4, m) and q_out (3, m) with the valid solution nearest the
+    reference (else the reference) -> (m,) int8 chosen branch, -1 where none is valid."""
+    m = geometric.shape[0]
     best_score = np.full(m, np.inf)
     best = np.full(m, -1, dtype=np.int8)
     for j in range(3):
@@ -469,16 +525,4 @@ def _ik_block(c: ArmChain, p, ref, tol_m, tol_rad, q_out, ok_out, reason_out, so
         best[better] = k
         for j in range(3):
             np.copyto(q_out[j], sols_out[k, j], where=better)
-    solved = best >= 0
-    ok_out[:] = solved
-    branch_out[:] = best
-
-    reason = np.where(solved, IkReason.OK, IkReason.JOINT_LIMITS).astype(np.int8)
-    reason[axis_hole] = IkReason.SHOULDER_AXIS
-    reason[too_close] = IkReason.TOO_CLOSE
-    reason[too_far] = IkReason.TOO_FAR
-    if not all_finite:
-        reason[~finite] = IkReason.NOT_FINITE
-        for j in range(3):
-            sols_out[:, j, ~finite] = np.broadcast_to(refs[j], (m,))[~finite]
-    reason_out[:] = reason
+    return best

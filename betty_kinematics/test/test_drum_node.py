@@ -15,8 +15,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
@@ -33,18 +31,16 @@ PATTERNS = pathlib.Path(__file__).resolve().parent.parent / 'patterns'
 
 @pytest.fixture(scope='module')
 def ros():
-    rclpy.init()
-    yield
-    rclpy.shutdown()
+    yield from testing.default_context()
 
 
-class Rig:
+class Rig(testing.Rig):
     """The node under test and a probe node that feeds and records its topics."""
 
     def __init__(self, **params):
-        self.node = DrumNode(parameter_overrides=[Parameter(k, value=v)
-                                                  for k, v in params.items()])
-        self.probe = rclpy.create_node('drum_probe')
+        super().__init__(DrumNode(parameter_overrides=[Parameter(k, value=v)
+                                                       for k, v in params.items()]),
+                         probe_name='drum_probe', timeout_s=10.0, step_s=0.02)
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.events = []            # ('traj' | 'plan' | 'diag', msg) in arrival order
         self.probe.create_subscription(JointTrajectory, '/betty/joint_trajectory',
@@ -54,13 +50,7 @@ class Rig:
         self.probe.create_subscription(DiagnosticArray, '/diagnostics',
                                        lambda m: self.events.append(('diag', m)), 10)
         self.pub = self.probe.create_publisher(String, PATTERN_TOPIC, reliable)
-        self.ex = SingleThreadedExecutor()
-        self.ex.add_node(self.node)
-        self.ex.add_node(self.probe)
         assert self.spin_until(lambda: self.pub.get_subscription_count() > 0)
-
-    def spin_until(self, cond, timeout_s=10.0):
-        return testing.spin_until(self.ex, cond, timeout_s, step_s=0.02)
 
     def of(self, kind):
         return [m for k, m in self.events if k == kind]
@@ -68,10 +58,6 @@ class Rig:
     def statuses(self):
         return [s for arr in self.of('diag') for s in arr.status if s.name == STATUS_NAME]
 
-    def close(self):
-        self.ex.shutdown()
-        self.node.destroy_node()
-        self.probe.destroy_node()
 
 
 @pytest.fixture

@@ -12,8 +12,6 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 import numpy as np
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
@@ -31,18 +29,16 @@ LIFT = M.board.pen_lift_m
 
 @pytest.fixture(scope='module')
 def ros():
-    rclpy.init()
-    yield
-    rclpy.shutdown()
+    yield from testing.default_context()
 
 
-class Rig:
+class Rig(testing.Rig):
     """The node under test and a probe node that feeds and records its topics."""
 
     def __init__(self, **params):
-        self.node = IkNode(parameter_overrides=[Parameter(k, value=v)
-                                                for k, v in params.items()])
-        self.probe = rclpy.create_node('ik_probe')
+        super().__init__(IkNode(parameter_overrides=[Parameter(k, value=v)
+                                                     for k, v in params.items()]),
+                         probe_name='ik_probe', timeout_s=5.0, step_s=0.02)
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.trajs, self.diags = [], []
         self.probe.create_subscription(JointTrajectory, '/betty/joint_trajectory',
@@ -50,24 +46,12 @@ class Rig:
         self.probe.create_subscription(DiagnosticArray, '/diagnostics', self.diags.append, 10)
         self.path_pub = self.probe.create_publisher(Path, '/betty/drawing_path', reliable)
         self.js_pub = self.probe.create_publisher(JointState, '/joint_states', 10)
-        self.ex = SingleThreadedExecutor()
-        self.ex.add_node(self.node)
-        self.ex.add_node(self.probe)
         assert self.spin_until(lambda: self.path_pub.get_subscription_count() > 0)
 
-    def spin_until(self, cond, timeout_s=5.0):
-        return testing.spin_until(self.ex, cond, timeout_s, step_s=0.02)
-
-    def spin_for(self, duration_s):
-        self.spin_until(lambda: False, duration_s)
 
     def statuses(self):
         return [s for arr in self.diags for s in arr.status if s.name == STATUS_NAME]
 
-    def close(self):
-        self.ex.shutdown()
-        self.node.destroy_node()
-        self.probe.destroy_node()
 
 
 @pytest.fixture

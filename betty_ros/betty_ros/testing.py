@@ -34,6 +34,15 @@ def ros_context(before_init=None):
         context.try_shutdown()
 
 
+def default_context():
+    """rclpy's default context for a fixture (yield from it): init, then shut down."""
+    rclpy.init()
+    try:
+        yield
+    finally:
+        rclpy.try_shutdown()
+
+
 def spin_until(executor, condition, timeout_s: float = 5.0, step_s: float = 0.05) -> bool:
     """Spin `executor` until condition() holds or timeout_s passes -> condition()."""
     deadline = time.monotonic() + timeout_s
@@ -45,18 +54,26 @@ def spin_until(executor, condition, timeout_s: float = 5.0, step_s: float = 0.05
 
 
 class Rig:
-    """The node under test plus a probe node, spun together by one executor."""
+    """The node under test plus a probe node, spun together by one executor.
 
-    def __init__(self, node, context=None, probe_name: str | None = None):
+    Subclass it for a node's tests: create the probe's subscriptions and publishers in the
+    subclass's __init__ after super().__init__(node, ...).
+    """
+
+    def __init__(self, node, context=None, probe_name: str | None = None,
+                 timeout_s: float = 5.0, step_s: float = 0.05):
         self.node = node
         self.probe = rclpy.create_node(probe_name or f'probe_{node.get_name()}',
                                        context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         self.executor.add_node(self.probe)
+        self.timeout_s, self.step_s = timeout_s, step_s
 
-    def spin_until(self, condition, timeout_s: float = 5.0, step_s: float = 0.05) -> bool:
-        return spin_until(self.executor, condition, timeout_s, step_s)
+    def spin_until(self, condition, timeout_s: float | None = None) -> bool:
+        """Spin until condition() holds or the timeout (default: the rig's) passes."""
+        return spin_until(self.executor, condition,
+                          self.timeout_s if timeout_s is None else timeout_s, self.step_s)
 
     def spin_for(self, duration_s: float) -> None:
         self.spin_until(lambda: False, duration_s)

@@ -70,3 +70,22 @@ def test_diagnostic_array_one_status_with_string_values():
     assert (st.level, st.name, st.hardware_id, st.message) == \
         (DiagnosticStatus.ERROR, 'n: s', 'hw', 'bad')
     assert [(kv.key, kv.value) for kv in st.values] == [('a', '1.5'), ('b', 'x')]
+
+
+def test_declare_table_puts_defaults_and_bounds_in_the_descriptors(ros_context):
+    import rclpy
+
+    from betty_description import command_params
+    node = rclpy.create_node('declare_probe', context=ros_context)
+    try:
+        parameters.declare_table(node, command_params.PARAMETERS)
+        for name, spec in command_params.PARAMETERS.items():
+            assert node.get_parameter(name).value == spec.default
+            d = node.describe_parameter(name)
+            assert d.description == spec.description
+            assert d.additional_constraints == spec.constraints
+            if not spec.choices:
+                assert (d.floating_point_range[0].from_value,
+                        d.floating_point_range[0].to_value) == (spec.lo, spec.hi)
+    finally:
+        node.destroy_node()

@@ -1,52 +1,20 @@
-"""The twin's side of the command path: bridge_node's parameters and adapters. Pure: no rclpy.
+"""The twin's side of the command path: the command settings and the checks taking them. Pure.
 
 The twin stands in for bridge_node + firmware + servos, so a command takes the same path as
 on the robot. That path (checks with the reject / clamp policy, the point-0 jump tolerance,
-retiming, sampling, the Moving Speed choice, the `paper8` / `full10` quantisation and the
-firmware's clamp) lives in betty_description.commands, the one implementation the bridge
-and the twin share; see its docstring. Here: `BridgeSettings`, bridge_node's parameters
-that shape a command (same names and defaults), and the shared functions taking them.
+retiming, sampling, the Moving Speed choice, the servo units, the `paper8` / `full10`
+quantisation and the firmware's clamp) lives in betty_description.commands, and the
+parameters that shape it (names, defaults, bounds) in betty_description.command_params: one
+implementation and one table for the bridge and the twin. Here: the shared functions called
+with the twin's settings.
 """
 from __future__ import annotations
 
-import dataclasses
-import math
-
+from betty_description import command_params
 from betty_description import commands as path
 
-# the shared names the twin uses, importable from here as before
-Encoder = path.Encoder
-InvalidCommand = path.InvalidCommand
-Trajectory = path.Trajectory
-quantise = path.quantise
-PROTOCOLS = path.PROTOCOLS
-POLICIES = path.POLICIES
-
-
-@dataclasses.dataclass(frozen=True)
-class BridgeSettings:
-    """The bridge_node parameters that shape a command (same names and defaults)."""
-    protocol: str = 'full10'
-    on_invalid: str = 'reject'
-    rate_hz: float = 50.0
-    moving_speed_rad_s: float = 0.0     # > 0: fixed; 0: from the motion
-    speed_margin: float = 1.5
-    min_speed_rad_s: float = 0.3
-    command_speed_rad_s: float = 1.0
-    jump_tolerance_rad: float = 0.02
-
-    def check(self) -> None:
-        path.check_protocol(self.protocol)
-        path.check_policy(self.on_invalid)
-        for key in ('rate_hz', 'speed_margin', 'min_speed_rad_s', 'command_speed_rad_s'):
-            v = getattr(self, key)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f'{key} must be finite and > 0, got {v!r}')
-        for key in ('moving_speed_rad_s', 'jump_tolerance_rad'):
-            v = getattr(self, key)
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f'{key} must be finite and >= 0, got {v!r}')
-
+# The command parameters as Twin takes them (sim_node's, which are bridge_node's).
+BridgeSettings = command_params.CommandSettings
 
 def check_joint_command(robot, names, positions, velocities, held_q,
                         settings: BridgeSettings) -> path.Checked:

@@ -14,6 +14,8 @@ Thin ROS adapter over betty_sim.twin.Twin (no maths here). Topics (as bridge_nod
 Services:
   ~/save   std_srvs/Trigger: write drawing.png, render.png, head_camera.png to output_dir
   ~/reset  std_srvs/Trigger: back to the home keyframe, sheet and counters cleared
+The command parameters (and their defaults and bounds) are bridge_node's:
+betty_description.command_params.
 """
 from __future__ import annotations
 
@@ -23,10 +25,10 @@ import math
 import pathlib
 import time
 
+from betty_description.commands import InvalidCommand
 import cv2
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
@@ -36,8 +38,11 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from betty_description import command_params
+from betty_description import commands as command_path
 from betty_ros import diagnostics
 from betty_ros import node_main
+from betty_ros import parameters
 from betty_sim import commands
 from betty_sim import kernel_timing
 from betty_sim import pid as firmware_pid
@@ -49,8 +54,7 @@ DIAG_PERIOD_S = 0.5            # /diagnostics in wall time (and at once on event
 SHEET_PERIOD_S = 1.0           # /betty/sheet_image when the ink changed
 NS_PER_S = 1_000_000_000
 
-BRIDGE_PARAMS = ('protocol', 'on_invalid', 'rate_hz', 'moving_speed_rad_s', 'speed_margin',
-                 'min_speed_rad_s', 'command_speed_rad_s', 'jump_tolerance_rad')
+BRIDGE_PARAMS = tuple(command_params.PARAMETERS)
 
 
 def _stamp(t_s: float):
@@ -63,18 +67,7 @@ class SimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('sim_node', **kwargs)
-        d = commands.BridgeSettings()
-        self.declare_parameter('protocol', d.protocol, ParameterDescriptor(
-            description="SYNC_WRITE form: 'paper8' (14-byte frame, /4) or 'full10'"))
-        self.declare_parameter('on_invalid', d.on_invalid, ParameterDescriptor(
-            description="bad commands: 'reject' the message or 'clamp' it (as bridge_node)"))
-        self.declare_parameter('rate_hz', d.rate_hz, ParameterDescriptor(
-            description='bridge rate [Hz]: trajectories are sampled into frames this often'))
-        self.declare_parameter('moving_speed_rad_s', d.moving_speed_rad_s)
-        self.declare_parameter('speed_margin', d.speed_margin)
-        self.declare_parameter('min_speed_rad_s', d.min_speed_rad_s)
-        self.declare_parameter('command_speed_rad_s', d.command_speed_rad_s)
-        self.declare_parameter('jump_tolerance_rad', d.jump_tolerance_rad)
+        parameters.declare_table(self, command_params.PARAMETERS)     # as the other side
         self.declare_parameter('real_time_factor', 1.0, ParameterDescriptor(
             description='1.0 = wall clock; 0 = as fast as possible while a trajectory runs'))
         self.declare_parameter('joint_state_rate_hz', 50.0, ParameterDescriptor(
@@ -97,7 +90,7 @@ class SimNode(Node):
             description='drum scene: the pads of betty.yaml drum_kit; hand-pad contacts are '
                         'hits on /betty/drum_hits and /diagnostics sim/drum_hits',
             read_only=True))
-        self.add_on_set_parameters_callback(self._check_params)
+        self.add_on_set_parameters_callback(parameters.parameter_guard(_check))
 
         self.twin = Twin(settings=self._bridge_settings(), kernel=self._make_kernel(),
                          sitter=self._make_sitter(),
@@ -155,7 +148,7 @@ class SimNode(Node):
         s = self._bridge_settings()
         params = kernel_timing.KernelParams(
             pc_frame_period_s=1.0 / s.rate_hz,
-            pc_frame_bytes=14 if s.protocol == 'paper8' else 25)
+            pc_frame_bytes=command_path.frame_bytes(s.protocol))
         start = int(self.get_parameter('kernel_start_hz').value)
         try:
             pid = firmware_pid.Pid.load(start_hz=start)
@@ -166,39 +159,6 @@ class SimNode(Node):
             self.get_logger().warn(f'kernel model without the firmware PID: {exc}')
         return kernel_timing.KernelModel(start, params, pid=pid)
 
-    def _check_params(self, params) -> SetParametersResult:
-        values = {k: self.get_parameter(k).value for k in BRIDGE_PARAMS}
-        for p in params:
-            if p.name in BRIDGE_PARAMS:
-                values[p.name] = p.value
-            elif p.name == 'real_time_factor':
-                if not (isinstance(p.value, float) and math.isfinite(p.value) and p.value >= 0):
-                    return SetParametersResult(
-                        successful=False,
-                        reason=f'real_time_factor must be a float >= 0, got {p.value!r}')
-            elif p.name == 'camera_rate_hz':
-                if not (isinstance(p.value, float) and math.isfinite(p.value) and p.value >= 0):
-                    return SetParametersResult(
-                        successful=False,
-                        reason=f'camera_rate_hz must be a float >= 0, got {p.value!r}')
-            elif p.name in ('joint_state_rate_hz',):
-                if not (math.isfinite(p.value) and p.value > 0):
-                    return SetParametersResult(successful=False,
-                                               reason=f'{p.name} must be > 0, got {p.value!r}')
-            elif p.name == 'joint_state_wall_max_hz':
-                if not (math.isfinite(p.value) and p.value >= 0):
-                    return SetParametersResult(successful=False,
-                                               reason=f'{p.name} must be >= 0, got {p.value!r}')
-            elif p.name in ('render_width', 'render_height', 'kernel_start_hz'):
-                if p.value <= 0:
-                    return SetParametersResult(successful=False,
-                                               reason=f'{p.name} must be > 0, got {p.value!r}')
-        try:
-            commands.BridgeSettings(**values).check()
-        except (TypeError, ValueError) as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
-
     def _apply_params(self, params) -> None:
         names = {p.name for p in params}
         if names & set(BRIDGE_PARAMS):
@@ -207,7 +167,7 @@ class SimNode(Node):
             if self.twin.kernel is not None:     # the PC stream the kernel model sees
                 self.twin.kernel.params = dataclasses.replace(
                     self.twin.kernel.params, pc_frame_period_s=1.0 / s.rate_hz,
-                    pc_frame_bytes=14 if s.protocol == 'paper8' else 25)
+                    pc_frame_bytes=command_path.frame_bytes(s.protocol))
         if 'real_time_factor' in names:
             self._wall0, self._sim0 = time.monotonic(), self.twin.time_s
         if 'camera_rate_hz' in names and self._camera is not None:
@@ -221,7 +181,7 @@ class SimNode(Node):
         velocities = [list(p.velocities) for p in msg.points]
         try:
             fixes = self.twin.on_trajectory(list(msg.joint_names), times, positions, velocities)
-        except commands.InvalidCommand as exc:
+        except InvalidCommand as exc:
             self._last_error = f'trajectory rejected: {exc}'
             self.get_logger().error(self._last_error)
             self._publish_diagnostics()
@@ -238,7 +198,7 @@ class SimNode(Node):
         try:
             fixes = self.twin.on_joint_command(list(msg.name), list(msg.position),
                                                list(msg.velocity))
-        except commands.InvalidCommand as exc:
+        except InvalidCommand as exc:
             self._last_error = f'joint command rejected: {exc}'
             self.get_logger().error(self._last_error)
             self._publish_diagnostics()
@@ -467,6 +427,22 @@ class SimNode(Node):
                                     for e in ev[-10:])}))
         out.status = st
         self.diag_pub.publish(out)
+
+
+def _check(name, value) -> str:
+    """'' if the parameter value is valid, else the reason naming it (no side effects)."""
+    error = command_params.check_parameter(name, value)
+    if error:
+        return error
+    if name in ('real_time_factor', 'camera_rate_hz', 'joint_state_wall_max_hz'):
+        if not (isinstance(value, float) and math.isfinite(value) and value >= 0):
+            return f'{name} must be a float >= 0, got {value!r}'
+    elif name == 'joint_state_rate_hz':
+        if not (math.isfinite(value) and value > 0):
+            return f'{name} must be > 0, got {value!r}'
+    elif name in ('render_width', 'render_height', 'kernel_start_hz') and value <= 0:
+        return f'{name} must be > 0, got {value!r}'
+    return ''
 
 
 def main(args=None):

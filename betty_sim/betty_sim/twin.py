@@ -27,6 +27,7 @@ from typing import Optional
 import mujoco
 import numpy as np
 
+from betty_description import commands as path
 from betty_description import default
 from betty_description import mjcf
 from betty_sim import commands
@@ -73,7 +74,7 @@ class Twin:
         self.dof_adr = np.array([m.joint(n).dofadr[0] for n in names])
         self.act_ids = np.array([m.actuator(n).id for n in names])
         self.limits = self.robot.limits_rad()
-        self._encoder = commands.Encoder(self.robot)
+        self._encoder = path.Encoder(self.robot)
         self.speed_cap_rad_s = float(np.min(self.robot.max_speeds_rad_s()))
         self.dt = float(m.opt.timestep)
 
@@ -121,7 +122,7 @@ class Twin:
         self.bridge_speed = self.settings.min_speed_rad_s
         self.goal_units = np.zeros(self.n, int)
         self.speed_units = 0
-        self.trajectory: Optional[commands.Trajectory] = None
+        self.trajectory: Optional[path.Trajectory] = None
         self.traj_start_s = 0.0
         self.traj_state = 'idle'
         self.traj_count = 0
@@ -185,7 +186,7 @@ class Twin:
         try:
             traj, fixes = commands.check_trajectory(self.robot, names, times_s, positions,
                                                     velocities, self.goal_q, self.settings)
-        except commands.InvalidCommand:
+        except path.InvalidCommand:
             self.rejected += 1
             raise
         self.clamped += len(fixes)
@@ -202,7 +203,7 @@ class Twin:
         try:
             (q, speed), fixes = commands.check_joint_command(
                 self.robot, names, positions, velocities, self.goal_q, self.settings)
-        except commands.InvalidCommand:
+        except path.InvalidCommand:
             self.rejected += 1
             raise
         self.clamped += len(fixes)
@@ -210,9 +211,8 @@ class Twin:
             self.traj_state = 'cancelled'
         self.trajectory = None
         self.goal_q = q
-        fixed = self.settings.moving_speed_rad_s
-        self.bridge_speed = float(min(max(fixed if fixed > 0 else speed, 1e-6),
-                                      self.speed_cap_rad_s))
+        self.bridge_speed = float(path.moving_speed_rad_s(
+            speed, self.settings.moving_speed_rad_s, self.speed_cap_rad_s))
         return fixes
 
     def _tick(self) -> None:

@@ -1,10 +1,12 @@
-"""betty_sim.commands: BridgeSettings and the shared command path of
-betty_description.commands (tested there) taking them."""
+"""betty_sim.commands: the shared command settings (betty_description.command_params) and the
+shared command path of betty_description.commands (both tested there) taking them."""
 import dataclasses
 
+from betty_description.commands import InvalidCommand
 import numpy as np
 import pytest
 
+from betty_description import command_params
 from betty_description import commands as shared
 from betty_description import default
 from betty_sim import commands
@@ -14,10 +16,11 @@ S = commands.BridgeSettings()
 RIGHT = ['r_shoulder_frontal', 'r_shoulder_lateral', 'r_elbow']
 
 
-def test_the_twin_uses_the_shared_implementation():
-    for name in ('Encoder', 'InvalidCommand', 'Trajectory', 'quantise', 'PROTOCOLS',
-                 'POLICIES'):
-        assert getattr(commands, name) is getattr(shared, name)
+def test_the_twin_uses_the_shared_implementation_and_table():
+    from betty_sim import twin
+    assert twin.path is shared                  # Encoder, InvalidCommand, Trajectory: shared
+    assert not any(hasattr(commands, n) for n in ('Encoder', 'InvalidCommand', 'Trajectory'))
+    assert commands.BridgeSettings is command_params.CommandSettings
 
 
 def test_clamp_policy_fixes_and_reports():
@@ -30,14 +33,14 @@ def test_clamp_policy_fixes_and_reports():
     assert traj.q_rad[-1][6] == pytest.approx(0.1)
     need = (0.1 - start[6]) / ROBOT.joint('r_elbow').model.max_speed_rad_s
     assert traj.duration_s == pytest.approx(need)
-    with pytest.raises(commands.InvalidCommand, match='above max'):
+    with pytest.raises(InvalidCommand, match='above max'):
         commands.check_trajectory(ROBOT, ['r_elbow'], [0.01], [[0.5]], None, start, S)
 
 
 def test_jump_tolerance_comes_from_the_settings():
     start = ROBOT.pose('home')
     q0 = [[start[6] + 0.03]]
-    with pytest.raises(commands.InvalidCommand, match='a jump'):
+    with pytest.raises(InvalidCommand, match='a jump'):
         commands.check_trajectory(ROBOT, ['r_elbow'], [0.0], q0, None, start, S)
     wide = dataclasses.replace(S, jump_tolerance_rad=0.05)
     traj, _ = commands.check_trajectory(ROBOT, ['r_elbow'], [0.0], q0, None, start, wide)
@@ -54,7 +57,7 @@ def test_joint_command_speed_is_its_largest_velocity_else_the_default():
     (q, v), _ = commands.check_joint_command(ROBOT, RIGHT, [-1, 0, -1], [0.2, -0.7, 0.1],
                                              held, S)
     assert v == pytest.approx(0.7)
-    with pytest.raises(commands.InvalidCommand, match='above its max speed'):
+    with pytest.raises(InvalidCommand, match='above its max speed'):
         commands.check_joint_command(ROBOT, ['r_elbow'], [-1.0], [9.0], held, S)
 
 
@@ -80,3 +83,5 @@ def test_settings_are_checked():
         dataclasses.replace(S, rate_hz=0.0).check()
     with pytest.raises(ValueError, match='jump_tolerance_rad'):
         dataclasses.replace(S, jump_tolerance_rad=float('nan')).check()
+    with pytest.raises(ValueError, match=r'speed_margin must be a number in \[1, 10\]'):
+        dataclasses.replace(S, speed_margin=0.5).check()     # as the bridge refuses it

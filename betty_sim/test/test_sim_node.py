@@ -6,8 +6,6 @@ from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
@@ -24,20 +22,14 @@ RIGHT = ['r_shoulder_frontal', 'r_shoulder_lateral', 'r_elbow']
 
 @pytest.fixture(scope='module')
 def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    ctx.try_shutdown()
+    yield from testing.ros_context()
 
 
-class Rig:
+class Rig(testing.Rig):
     def __init__(self, context, **params):
-        self.node = SimNode(context=context, parameter_overrides=[
-            Parameter(k, value=v) for k, v in params.items()])
-        self.probe = rclpy.create_node('sim_probe', context=context)
-        self.ex = SingleThreadedExecutor(context=context)
-        self.ex.add_node(self.node)
-        self.ex.add_node(self.probe)
+        super().__init__(SimNode(context=context, parameter_overrides=[
+            Parameter(k, value=v) for k, v in params.items()]), context, 'sim_probe',
+            timeout_s=10.0, step_s=0.02)
         self.states, self.clocks, self.diags, self.sheets = [], [], [], []
         p = self.probe
         p.create_subscription(JointState, '/joint_states', self.states.append, 10)
@@ -49,9 +41,6 @@ class Rig:
         self.cmd_pub = p.create_publisher(JointState, '/betty/joint_command', 10)
         assert self.spin_until(lambda: self.traj_pub.get_subscription_count() > 0
                                and self.cmd_pub.get_subscription_count() > 0 and self.states)
-
-    def spin_until(self, cond, timeout_s=10.0):
-        return testing.spin_until(self.ex, cond, timeout_s, step_s=0.02)
 
     def status(self, name):
         for d in reversed(self.diags):
@@ -70,11 +59,6 @@ class Rig:
         fut = cli.call_async(Trigger.Request())
         assert self.spin_until(fut.done, 30.0)
         return fut.result()
-
-    def close(self):
-        self.ex.shutdown()
-        self.probe.destroy_node()
-        self.node.destroy_node()
 
 
 @pytest.fixture

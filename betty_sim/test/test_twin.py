@@ -1,6 +1,7 @@
 """The twin core: tracking, effort, speed limit, protocol resolution, ink, collisions, reset."""
 import dataclasses
 
+from betty_description.commands import InvalidCommand
 from betty_sim.sheet import Sheet
 from betty_sim.twin import Twin
 import mujoco
@@ -9,7 +10,6 @@ import pytest
 from scipy import ndimage
 
 import betty_kinematics as bk
-from betty_sim import commands
 
 RIGHT = ['r_shoulder_frontal', 'r_shoulder_lateral', 'r_elbow']
 
@@ -204,11 +204,11 @@ def test_progress_runs_from_0_to_done(twin):
 
 def test_bad_commands_are_refused_naming_the_problem(twin):
     before = twin.goal_q.copy()
-    with pytest.raises(commands.InvalidCommand, match='unknown joint'):
+    with pytest.raises(InvalidCommand, match='unknown joint'):
         twin.on_trajectory(['r_wrist'], [1.0], [[0.0]])
-    with pytest.raises(commands.InvalidCommand, match='above max'):
+    with pytest.raises(InvalidCommand, match='above max'):
         twin.on_joint_command(['r_elbow'], [1.0])
-    with pytest.raises(commands.InvalidCommand, match='not finite'):
+    with pytest.raises(InvalidCommand, match='not finite'):
         twin.on_joint_command(['r_elbow'], [float('nan')])
     assert twin.rejected == 3
     np.testing.assert_array_equal(twin.goal_q, before)

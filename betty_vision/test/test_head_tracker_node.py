@@ -34,28 +34,9 @@ def private_context():
     context.try_shutdown()
 
 
-class Rig:
-    """The node under test and a probe node, spun by one executor (as conftest's Rig)."""
-
-    def __init__(self, context, node):
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        self.node = node
-        self.probe = rclpy.create_node(f'probe_{node.get_name()}', context=context)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(node)
-        self.executor.add_node(self.probe)
-
-    def spin_until(self, condition, timeout_s=5.0):
-        return testing.spin_until(self.executor, condition, timeout_s, step_s=0.05)
-
-    def spin_for(self, duration_s):
-        self.spin_until(lambda: False, duration_s)
-
-    def close(self):
-        self.executor.shutdown()
-        self.probe.destroy_node()
-        self.node.destroy_node()
+def Rig(context, node):
+    """The node under test and a probe node, spun by one executor."""
+    return testing.Rig(node, context)
 
 
 @pytest.fixture

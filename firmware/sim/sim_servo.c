@@ -290,6 +290,113 @@ static void handle_sync_write(sim_bus_t *bus, const uint8_t *p, uint16_t n)
 	bus->sync_writes++;
 }
 
+/* Carry out servo t's REG_WRITE, if any, and clear it; returns error bits (none pending:
+ * SIM_ERR_INSTRUCTION). */
+static uint8_t run_registered(sim_servo_t *t)
+{
+	if (!t->table[SIM_ADDR_REGISTERED])
+		return SIM_ERR_INSTRUCTION;
+	uint8_t err = write_table(t, t->reg_start, &t->reg_table[t->reg_start], t->reg_len);
+	t->table[SIM_ADDR_REGISTERED] = 0;
+	return err;
+}
+
+/* A broadcast instruction (params p, n bytes) on every servo. Never answered. */
+static void handle_broadcast(sim_bus_t *bus, uint8_t inst, const uint8_t *p, uint16_t n)
+{
+	if (inst == SIM_INST_SYNC_WRITE) {
+		handle_sync_write(bus, p, n);
+	} else if (inst == SIM_INST_WRITE && n >= 1) {
+		for (int i = 0; i < SIM_SERVO_COUNT; i++) {
+			bus->servo[i].packets_seen++;
+			write_table(&bus->servo[i], p[0], p + 1, (uint8_t)(n - 1));
+		}
+	} else if (inst == SIM_INST_ACTION) {
+		for (int i = 0; i < SIM_SERVO_COUNT; i++) {
+			bus->servo[i].packets_seen++;
+			run_registered(&bus->servo[i]); /* a servo with nothing registered ignores it */
+		}
+	}
+}
+
+/* READ (params: addr, length) into data / *nd; returns error bits. */
+static uint8_t handle_read(sim_bus_t *bus, sim_servo_t *s, const uint8_t *p, uint16_t n,
+			   uint8_t *data, uint8_t *nd)
+{
+	if (n != 2 || (unsigned)p[0] + p[1] > SIM_TABLE_SIZE)
+		return n != 2 ? SIM_ERR_INSTRUCTION : SIM_ERR_RANGE;
+	sim_servo_refresh(bus, s);
+	memcpy(data, &s->table[p[0]], p[1]);
+	*nd = p[1];
+	return 0;
+}
+
+/* REG_WRITE (params: addr, data): keep the write for a later ACTION; returns error bits. */
+static uint8_t handle_reg_write(sim_servo_t *s, const uint8_t *p, uint16_t n)
+{
+	if (n < 1 || (unsigned)p[0] + n - 1 > SIM_TABLE_SIZE)
+		return SIM_ERR_RANGE;
+	memcpy(&s->reg_table[p[0]], p + 1, n - 1);
+	s->reg_start = p[0];
+	s->reg_len = (uint8_t)(n - 1);
+	s->table[SIM_ADDR_REGISTERED] = 1;
+	return 0;
+}
+
+/* RESET: factory defaults, but the ID stays so the bus can still address the servo. */
+static void handle_reset(sim_servo_t *s)
+{
+	uint8_t keep_id = s->table[SIM_ADDR_ID];
+	table_defaults(s);
+	s->table[SIM_ADDR_ID] = keep_id;
+	s->position = CENTER_POSITION;
+}
+
+/* Execute instruction inst on servo s; fills the status params data / *nd, returns error bits. */
+static uint8_t execute(sim_bus_t *bus, sim_servo_t *s, uint8_t inst, const uint8_t *p,
+		       uint16_t n, uint8_t *data, uint8_t *nd)
+{
+	switch (inst) {
+	case SIM_INST_PING:
+		return 0;
+	case SIM_INST_READ:
+		return handle_read(bus, s, p, n, data, nd);
+	case SIM_INST_WRITE:
+		return n >= 1 ? write_table(s, p[0], p + 1, (uint8_t)(n - 1)) : SIM_ERR_INSTRUCTION;
+	case SIM_INST_REG_WRITE:
+		return handle_reg_write(s, p, n);
+	case SIM_INST_ACTION:
+		return run_registered(s);
+	case SIM_INST_RESET:
+		handle_reset(s);
+		return 0;
+	default:
+		return SIM_ERR_INSTRUCTION;
+	}
+}
+
+/* Whether servo s answers inst with a status packet (silent flag, Status Return Level). */
+static int answers(const sim_servo_t *s, uint8_t inst)
+{
+	if (s->silent)
+		return 0;
+	if (s->table[SIM_ADDR_STATUS_LEVEL] == 0 && inst != SIM_INST_PING)
+		return 0;
+	if (s->table[SIM_ADDR_STATUS_LEVEL] == 1 && inst != SIM_INST_PING &&
+	    inst != SIM_INST_READ)
+		return 0;
+	return 1;
+}
+
+/* Send servo s's status with error bits err and nd params; returns 1 (a reply is ready). */
+static int send_status(sim_servo_t *s, uint8_t err, const uint8_t *data, uint8_t nd,
+		       sim_reply_t *reply)
+{
+	make_status(s, err, data, nd, reply);
+	s->replies_sent++;
+	return 1;
+}
+
 int sim_bus_handle_packet(sim_bus_t *bus, const uint8_t *pkt, uint16_t len, double t_s,
 			  sim_reply_t *reply)
 {
@@ -309,88 +416,15 @@ int sim_bus_handle_packet(sim_bus_t *bus, const uint8_t *pkt, uint16_t len, doub
 			return 0;
 		s->bad_checksums++;
 		s->packets_seen++;
-		if (s->silent)
-			return 0;
-		make_status(s, SIM_ERR_CHECKSUM, NULL, 0, reply);
-		s->replies_sent++;
-		return 1;
+		return s->silent ? 0 : send_status(s, SIM_ERR_CHECKSUM, NULL, 0, reply);
 	}
 	if (broadcast) {
-		if (inst == SIM_INST_SYNC_WRITE) {
-			handle_sync_write(bus, p, n);
-		} else if (inst == SIM_INST_WRITE && n >= 1) {
-			for (int i = 0; i < SIM_SERVO_COUNT; i++) {
-				bus->servo[i].packets_seen++;
-				write_table(&bus->servo[i], p[0], p + 1, (uint8_t)(n - 1));
-			}
-		} else if (inst == SIM_INST_ACTION) {
-			for (int i = 0; i < SIM_SERVO_COUNT; i++) {
-				sim_servo_t *t = &bus->servo[i];
-				t->packets_seen++;
-				if (t->table[SIM_ADDR_REGISTERED])
-					write_table(t, t->reg_start, &t->reg_table[t->reg_start],
-						    t->reg_len);
-				t->table[SIM_ADDR_REGISTERED] = 0;
-			}
-		}
+		handle_broadcast(bus, inst, p, n);
 		return 0;
 	}
 	s->packets_seen++;
-	uint8_t err = 0;
 	uint8_t data[SIM_TABLE_SIZE];
 	uint8_t nd = 0;
-	switch (inst) {
-	case SIM_INST_PING:
-		break;
-	case SIM_INST_READ:
-		if (n != 2 || (unsigned)p[0] + p[1] > SIM_TABLE_SIZE) {
-			err = n != 2 ? SIM_ERR_INSTRUCTION : SIM_ERR_RANGE;
-			break;
-		}
-		sim_servo_refresh(bus, s);
-		memcpy(data, &s->table[p[0]], p[1]);
-		nd = p[1];
-		break;
-	case SIM_INST_WRITE:
-		err = n >= 1 ? write_table(s, p[0], p + 1, (uint8_t)(n - 1)) : SIM_ERR_INSTRUCTION;
-		break;
-	case SIM_INST_REG_WRITE:
-		if (n < 1 || (unsigned)p[0] + n - 1 > SIM_TABLE_SIZE) {
-			err = SIM_ERR_RANGE;
-			break;
-		}
-		memcpy(&s->reg_table[p[0]], p + 1, n - 1);
-		s->reg_start = p[0];
-		s->reg_len = (uint8_t)(n - 1);
-		s->table[SIM_ADDR_REGISTERED] = 1;
-		break;
-	case SIM_INST_ACTION:
-		if (!s->table[SIM_ADDR_REGISTERED]) {
-			err = SIM_ERR_INSTRUCTION;
-			break;
-		}
-		err = write_table(s, s->reg_start, &s->reg_table[s->reg_start], s->reg_len);
-		s->table[SIM_ADDR_REGISTERED] = 0;
-		break;
-	case SIM_INST_RESET: {
-		uint8_t keep_id = s->table[SIM_ADDR_ID];
-		table_defaults(s);
-		s->table[SIM_ADDR_ID] = keep_id; /* keep the bus addressable */
-		s->position = CENTER_POSITION;
-		break;
-	}
-	default:
-		err = SIM_ERR_INSTRUCTION;
-		break;
-	}
-	if (s->silent)
-		return 0;
-	if (s->table[SIM_ADDR_STATUS_LEVEL] == 0 && inst != SIM_INST_PING)
-		return 0;
-	if (s->table[SIM_ADDR_STATUS_LEVEL] == 1 && inst != SIM_INST_PING &&
-	    inst != SIM_INST_READ)
-		return 0;
-	make_status(s, err, data, nd, reply);
-	s->replies_sent++;
-	return 1;
+	uint8_t err = execute(bus, s, inst, p, n, data, &nd);
+	return answers(s, inst) ? send_status(s, err, data, nd, reply) : 0;
 }

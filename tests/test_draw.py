@@ -131,10 +131,76 @@ def test_ctrl_c_stops_every_node(tmp_path):
             os.kill(pid, 0)
 
 
-def test_robot_link_failure_exits_4(tmp_path):
-    result = betty_draw('--robot', '--port', tmp_path / 'no-such-tty', '--link-timeout-s', '2',
-                        '--out', tmp_path / 'out')
+def test_a_serial_port_that_does_not_exist_exits_4_before_any_stage(tmp_path):
+    t0 = time.monotonic()
+    result = betty_draw('--robot', '--port', tmp_path / 'no-such-tty', '--out', tmp_path / 'out')
+    took_s = time.monotonic() - t0
     assert result.returncode == 4, result.stderr[-2000:]
-    assert 'link' in result.stderr
-    report = json.loads((tmp_path / 'out' / 'report.json').read_text())
-    assert report['exit']['code'] == 4 and report['hardware'] == 'bridge'
+    assert 'no-such-tty does not exist' in result.stderr
+    assert not (tmp_path / 'out' / 'logs').exists()            # no node was started
+    assert took_s < 10.0                  # the command's own start-up; no stage waited
+
+
+@pytest.mark.parametrize('out', ['/proc/self', '/proc/betty-out'])
+def test_an_out_folder_that_cannot_be_written_exits_2_in_one_line(out):
+    result = betty_draw('--out', out)
+    assert result.returncode == 2, result.stderr[-2000:]
+    assert f'cannot write to --out {out}' in result.stderr
+    assert 'Traceback' not in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_two_jobs_at_once_each_draw_their_own_photo(tmp_path):
+    import cv2
+    import numpy as np
+
+    from betty_vision import face
+    from betty_vision import portrait
+    runs = {}
+    for name in FACES:
+        out = tmp_path / pathlib.Path(name).stem
+        runs[name] = (out, subprocess.Popen([str(BETTY), 'draw', str(vision_data.path(name)),
+                                             '--out', str(out)], stderr=subprocess.PIPE,
+                                            text=True))
+    domains = set()
+    for name, (out, proc) in runs.items():
+        _, err = proc.communicate(timeout=600)
+        assert proc.returncode == 0, err[-2000:]
+        report = json.loads((out / 'report.json').read_text())
+        domains.add(report['ros_domain_id'])
+        photo = vision_data.load(name)
+        want = portrait.make(photo, face.detect(photo)[0]).line_art
+        got = cv2.imread(str(out / 'edges.png'), cv2.IMREAD_GRAYSCALE)
+        assert got.shape == want.shape and np.mean(got == want) > 0.99, name
+    assert len(domains) == 2                      # a graph of its own for each job
+
+
+def test_the_nodes_die_with_the_job_even_on_sigkill(tmp_path):
+    proc = subprocess.Popen([str(BETTY), 'draw', '--out', str(tmp_path)],
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline:             # until the drawing is under way
+        line = proc.stderr.readline()
+        if not line or ('%  start' not in line and '%  ' in line):
+            break
+    logs = sorted((tmp_path / 'logs').glob('*.log'))
+    assert len(logs) == 4
+    pids = [int(p) for p in subprocess.run(['pgrep', '-P', str(proc.pid)], capture_output=True,
+                                           text=True).stdout.split()]
+    assert len(pids) == 4, pids                   # the four nodes, children of the job
+    proc.kill()
+    proc.wait()
+    deadline = time.monotonic() + 10
+    alive = pids
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.2)
+        alive = [p for p in pids if _alive(p)]
+    assert not alive, f'nodes left running after SIGKILL of betty: {alive}'
+
+
+def _alive(pid) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f'/proc/{pid}/stat') as stat:        # a zombie is dead, only not reaped yet
+        return stat.read().split(') ')[-1][:1] != 'Z'

@@ -397,7 +397,9 @@ class BridgeCore:
             level, msg = 2, f'link {link_stats.get("state", "down")}'
         elif not self.seeded_from:
             level, msg = 1, 'connected, waiting for the first torque report'
-        elif self.report_rate.rate_hz(now_s) == 0.0 and self.reports:
+        elif not self.reports:       # the port takes bytes, but no firmware answers on it
+            level, msg = 1, 'connected, no reports: no torque report from the firmware yet'
+        elif self.report_rate.rate_hz(now_s) == 0.0:
             level, msg = 1, 'connected, torque reports stopped'
         else:
             msg = 'connected'

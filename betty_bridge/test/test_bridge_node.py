@@ -7,6 +7,7 @@ side: topics, parameters, rejection of bad input, diagnostics, link loss.
 from betty_bridge.bridge_node import BridgeNode
 from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
@@ -160,3 +161,19 @@ def test_unplugged_link_drops_commands_and_recovers(rig, fake_firmware):
     i = M.joint_names.index('head_pan')
     # the trajectory sent while down was not replayed: head pan stays where it was
     assert all(f.positions[i] == 512 for _, f in fake_firmware.sync_writes()[n:])
+
+
+def test_a_port_that_takes_bytes_but_never_answers_is_never_ok(ros):
+    rig = Rig('loop://', init_timeout_s=0.3)
+    try:
+        def link():
+            found = [s for arr in rig.diags for s in arr.status if s.name == 'bridge/link']
+            return found[-1] if found else None
+        assert rig.spin_until(lambda: link() is not None and
+                              {kv.key: kv.value for kv in link().values}.get('seeded_from')
+                              not in (None, 'not yet'), 5.0)
+        rig.spin_for(1.0)
+        status = link()
+        assert status.level == DiagnosticStatus.WARN and 'no reports' in status.message
+    finally:
+        rig.close()

@@ -38,6 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help='robot link down this long = exit 4')
     add_track_parser(sub)
     add_drum_parser(sub)
+    for job_parser in sub.choices.values():
+        add_domain_argument(job_parser)
     return parser
 
 
@@ -78,6 +80,13 @@ WROTE = {'draw': lambda args: 'edges.png subject.png plan.svg drawing.png '
                               + ('' if args.robot else 'render.png ') + 'report.json',
          'track': lambda args: 'contact_sheet.png track_plot.png track.json',
          'drum': lambda args: 'hits.json timing.png hits.wav'}
+
+
+def add_domain_argument(parser) -> None:
+    parser.add_argument('--ros-domain-id', type=int, default=None, dest='ros_domain_id',
+                        choices=range(0, 233), metavar='N',
+                        help='ROS domain of the job\'s graph (default: a free one of its own, '
+                             'so that jobs running at once never see each other)')
 
 
 def main(argv=None) -> int:

@@ -67,8 +67,8 @@ class DrawWatcher(Node):
         super().__init__('betty_draw')
         self.hardware = hardware            # 'sim' or 'bridge'
         self.seen = Observed()
-        self.face_pub = self.create_publisher(Image, '/betty/face_image',
-                                              qos_profile_sensor_data)
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.face_pub = self.create_publisher(Image, '/betty/face_image', reliable)
         self.create_subscription(Image, '/betty/face_edges', self._on_edges,
                                  qos_profile_sensor_data)
         self.create_subscription(Image, '/betty/face_subject', self._on_subject,
@@ -76,7 +76,6 @@ class DrawWatcher(Node):
         self.create_subscription(Path, '/betty/drawing_path', self._on_path, 10)
         # to send again what a node did not take (job.AskAgain): a path ik_node did not
         # answer (it ignores a copy by stamp), a trajectory the hardware did not start
-        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.path_pub = self.create_publisher(Path, '/betty/drawing_path', reliable)
         self.traj_pub = self.create_publisher(JointTrajectory, '/betty/joint_trajectory',
                                               reliable)
@@ -160,6 +159,8 @@ def run(args) -> tuple:
     if photo is None:
         return rep.EXIT_BAD_ARGUMENTS, f'cannot read an image from {image_path}'
     hardware = 'bridge' if args.robot else 'sim'
+    if args.robot and job.serial_port_problem(args.port):     # before any stage runs
+        return rep.EXIT_LINK_FAILURE, job.serial_port_problem(args.port)
     out = pathlib.Path(args.out)
     report = {'image': str(image_path), 'hardware': hardware, 'protocol': args.protocol,
               'style': args.style, 'detail': args.detail}
@@ -176,7 +177,8 @@ def run(args) -> tuple:
     # set before the nodes start so they and this process share it.
     return job.run_job('draw', out, report, 'report.json', OUTPUTS, _node_specs(args, out,
                        hardware), lambda: DrawWatcher(hardware), body, progress,
-                       before_start=middleware.configure_large_images)
+                       before_start=middleware.configure_large_images,
+                       domain_id=getattr(args, 'ros_domain_id', None))
 
 
 def _node_specs(args, out, hardware) -> list:
@@ -186,7 +188,10 @@ def _node_specs(args, out, hardware) -> list:
     vision = {'style': args.style, 'detail': args.detail}
     specs = [('betty_vision', 'face_edge_node', vision),
              ('betty_vision', 'path_planner_node', planner),
-             ('betty_kinematics', 'ik_node', {})]
+             # the paper's dots take far longer than lines (one pen lift per dot): the user
+             # chose them, so the trajectory cap is an hour instead of ik_node's 600 s
+             ('betty_kinematics', 'ik_node',
+              {'max_duration_s': 3600.0} if args.style == 'dots' else {})]
     if hardware == 'sim':
         specs.append(('betty_sim', 'sim_node', {'real_time_factor': 0.0,
                                                 'protocol': args.protocol,

@@ -163,6 +163,8 @@ def run(args) -> tuple:
     except drum_pattern.PatternError as exc:
         return rep.EXIT_BAD_ARGUMENTS, str(exc)
     hardware = 'bridge' if args.robot else 'sim'
+    if args.robot and job.serial_port_problem(args.port):     # before any stage runs
+        return rep.EXIT_LINK_FAILURE, job.serial_port_problem(args.port)
     out = pathlib.Path(args.out)
     progress = job.Progress()
     result = {'pattern': str(pattern_path), 'hardware': hardware, 'bpm': pattern.bpm,
@@ -170,7 +172,8 @@ def run(args) -> tuple:
     return job.run_job('drum', out, result, 'hits.json', OUTPUTS,
                        _node_specs(args, out, hardware), lambda: DrumWatcher(hardware),
                        lambda w, procs: _play(args, w, procs, pattern_path, out, result,
-                                              progress), progress)
+                                              progress), progress,
+                       domain_id=getattr(args, 'ros_domain_id', None))
 
 
 def _play(args, w, procs, pattern_path, out, result, progress):

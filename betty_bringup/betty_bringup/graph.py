@@ -99,6 +99,17 @@ def ros_args(node_name: str = None, params: dict = None, remaps: dict = None) ->
     return args
 
 
+def _die_with_parent() -> None:
+    """In the child, before exec: Linux sends it SIGTERM when the job that started it dies,
+    even by SIGKILL (prctl PR_SET_PDEATHSIG), so no node outlives its job."""
+    import ctypes
+    pr_set_pdeathsig = 1
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM, 0, 0, 0)
+    except (OSError, AttributeError):       # not Linux: the job's own clean-up stops them
+        pass
+
+
 class NodeProcess:
     """One node run as its own process, its output going to a log file."""
 
@@ -120,7 +131,8 @@ class NodeProcess:
             out = open(self.log_path, 'w')  # noqa: SIM115 (closed in stop)
         self._out = out
         self.process = subprocess.Popen(self.command, stdout=out, stderr=subprocess.STDOUT,
-                                        env=self._env, start_new_session=True)
+                                        env=self._env, start_new_session=True,
+                                        preexec_fn=_die_with_parent)
         return self
 
     def alive(self) -> bool:

@@ -146,6 +146,57 @@ class Progress:
             self.stream.write('\n')
 
 
+def writable_folder_problem(out) -> str:
+    """'' if `out` is (made) a folder this job can write in, else the one-line reason."""
+    import tempfile
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as exc:
+        return f'cannot write to --out {out}: {exc.strerror or exc}'
+    return ''
+
+
+DOMAIN_RANGE = range(150, 231)     # DDS domains the jobs pick from (0-232 are valid)
+
+
+def claim_domain(requested=None, lock_dir='/tmp'):
+    """A ROS domain of this job's own -> (domain id, lock to keep open while it runs).
+
+    `requested` (a user's --ros-domain-id, e.g. to reach nodes on another machine) is taken
+    as is. Otherwise the first domain of DOMAIN_RANGE, in random order, whose lock file no
+    other running job holds (flock; the lock goes with the process, even on SIGKILL).
+    """
+    import fcntl
+    import os
+    import random
+    if requested is not None:
+        return int(requested), None
+    for domain in random.sample(list(DOMAIN_RANGE), len(DOMAIN_RANGE)):
+        lock = open(os.path.join(lock_dir, f'betty-ros-domain-{domain}.lock'), 'w')
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            lock.close()
+            continue
+        return domain, lock
+    raise StageFailed(rep.EXIT_FAILED, f'every ROS domain {DOMAIN_RANGE.start}-'
+                      f'{DOMAIN_RANGE.stop - 1} is in use by another betty job')
+
+
+def serial_port_problem(port: str) -> str:
+    """'' if `port` may be a serial port here, else the reason: a device path that does not
+    exist is refused at once (a pyserial URL such as loop:// or socket:// is left to the
+    bridge, which reports its link)."""
+    import os
+    if '://' in port:
+        return ''
+    if not os.path.exists(port):
+        return f'serial port {port} does not exist (is the CM-2+ plugged in?)'
+    return ''
+
+
 class Terminated(Exception):
     """SIGTERM arrived: the job stops its nodes and exits 143."""
 
@@ -155,7 +206,8 @@ def _on_sigterm(signum, frame):
 
 
 def run_job(name: str, out, report: dict, report_file: str, stale, node_specs, make_watcher,
-            body, progress: Progress | None = None, before_start=None) -> tuple:
+            body, progress: Progress | None = None, before_start=None,
+            domain_id=None) -> tuple:
     """The skeleton of every `betty` job; -> (exit code, one-line reason).
 
     name: 'draw', 'drum' or 'track' (the exit-code reasons, rep.exit_reason);
@@ -165,7 +217,8 @@ def run_job(name: str, out, report: dict, report_file: str, stale, node_specs, m
     body(watcher, procs) -> (code, reason), may raise StageFailed.
     Ctrl-C (130), SIGTERM (143) and an external shutdown end the body; every node started
     is stopped, and `report` (with exit, node exit codes, wall time) is written to
-    out/report_file, whatever happened.
+    out/report_file, whatever happened. The job's graph runs in a ROS domain of its own
+    (`claim_domain`; `domain_id` to choose it), so concurrent jobs never see each other.
     """
     import os
     import signal
@@ -173,15 +226,20 @@ def run_job(name: str, out, report: dict, report_file: str, stale, node_specs, m
     from rclpy.executors import ExternalShutdownException
 
     from betty_bringup import graph
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        return rep.EXIT_BAD_ARGUMENTS, f'cannot create --out {out}: {exc}'
+    problem = writable_folder_problem(out)
+    if problem:
+        return rep.EXIT_BAD_ARGUMENTS, problem
     for stale_name in stale:
         (out / stale_name).unlink(missing_ok=True)
     if before_start is not None:
         before_start()
     os.environ.setdefault('MUJOCO_GL', 'egl')       # the twin renders offscreen
+    try:
+        domain, domain_lock = claim_domain(domain_id)
+    except StageFailed as exc:
+        return exc.code, str(exc)
+    os.environ['ROS_DOMAIN_ID'] = str(domain)       # the nodes' and this process's graph
+    report['ros_domain_id'] = domain
     t0 = time.monotonic()
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     procs = [graph.NodeProcess(pkg, exe, params=params, log_dir=out / 'logs')
@@ -213,4 +271,6 @@ def run_job(name: str, out, report: dict, report_file: str, stale, node_specs, m
         report['exit'] = {'code': code, 'reason': reason}
         rep.write_report(out / report_file, report)
         signal.signal(signal.SIGTERM, previous)
+        if domain_lock is not None:
+            domain_lock.close()
     return code, reason

@@ -75,7 +75,8 @@ def run(args) -> tuple:
     return job.run_job('track', out, report, 'track.json', OUTPUTS, specs,
                        lambda: _make_watcher(args),
                        lambda w, procs: _follow(args, w, procs, out, report, t0),
-                       before_start=middleware.configure_large_images)
+                       before_start=middleware.configure_large_images,
+                       domain_id=getattr(args, 'ros_domain_id', None))
 
 
 def _make_watcher(args):

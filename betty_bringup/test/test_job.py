@@ -180,4 +180,4 @@ def test_run_job_refuses_an_output_folder_it_cannot_make(tmp_path):
     blocker = tmp_path / 'file'
     blocker.write_text('x')
     code, reason = job.run_job('drum', blocker / 'sub', {}, 'r.json', [], [], None, None)
-    assert code == rep.EXIT_BAD_ARGUMENTS and 'cannot create --out' in reason
+    assert code == rep.EXIT_BAD_ARGUMENTS and 'cannot write to --out' in reason

@@ -16,7 +16,9 @@ Thin ROS adapter: the maths is betty_kinematics.drum_pattern and drum_planner.
 import dataclasses
 import json
 import math
+import os
 import pathlib
+import re
 
 from diagnostic_msgs.msg import DiagnosticArray
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -61,8 +63,40 @@ PARAMETERS = {
 }
 
 
+def patterns_dir() -> pathlib.Path:
+    """The bundled patterns: the checkout's folder, else share/betty_kinematics/patterns."""
+    here = pathlib.Path(__file__).resolve().parents[1] / 'patterns'
+    if here.is_dir():
+        return here
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return pathlib.Path(get_package_share_directory('betty_kinematics')) / 'patterns'
+    except (ImportError, LookupError):
+        return here
+
+
+PATTERNS_DIR = patterns_dir()
+# bounds on one request: beyond them it is refused at once (ERROR) and the node lives
+LIMITS = {
+    'max_file_bytes': (1 << 20, 'largest pattern file or message [bytes]', 1, 1 << 26),
+    'max_notes': (20000, 'most notes in one pattern', 1, 1_000_000),
+    'max_pattern_s': (600.0, 'longest pattern [s]', 1.0, 36000.0),
+}
+
+
 def check_parameter(name, value):
     """None if `value` is fine for parameter `name`, else the reason (no side effects)."""
+    if name in LIMITS:
+        _, _, lo, hi = LIMITS[name]
+        kind = float if name == 'max_pattern_s' else int
+        if isinstance(value, bool) or not isinstance(value, kind) \
+                or not math.isfinite(value) or not lo <= value <= hi:
+            return f'{name} must be a number in [{lo}, {hi}], got {value!r}'
+        return None
+    if name == 'pattern_dirs':
+        if not all(isinstance(d, str) for d in value):
+            return f'{name} must be a list of folder names, got {value!r}'
+        return None
     if name == 'start_from_joint_states':
         return None if isinstance(value, bool) else f'{name} must be a bool, got {value!r}'
     if name == 'instrument_map':
@@ -97,13 +131,44 @@ def parse_mapping(entries) -> dict:
     return out
 
 
-def read_request(text: str, kit, mapping):
+def allowed_file(path_text: str, folders) -> pathlib.Path:
+    """The file a request names, if it lies below one of `folders` (symbolic links
+    followed); PatternError otherwise, naming the file and the folders, never its content."""
+    path = pathlib.Path(path_text).expanduser()
+    real = pathlib.Path(os.path.realpath(path))
+    roots = [pathlib.Path(os.path.realpath(pathlib.Path(f).expanduser())) for f in folders if f]
+    if not any(real == r or r in real.parents for r in roots):
+        raise drum_pattern.PatternError(
+            f'{path}: outside the folders drum_node may read ({", ".join(map(str, roots))}; '
+            'parameter pattern_dirs)')
+    return real
+
+
+def read_request(text: str, kit, mapping, folders=(PATTERNS_DIR, '.'),
+                 max_bytes: int = 1 << 20, max_notes: int | None = None):
     """The pattern a /betty/drum_pattern message asks for (a file path or the pattern)."""
+    if len(text.encode('utf-8', 'replace')) > max_bytes:
+        raise drum_pattern.PatternError(f'<message>: larger than {max_bytes} bytes')
+    if names_a_file(text):
+        return drum_pattern.load(allowed_file(text.strip(), folders), kit, mapping, max_bytes,
+                                 max_notes)
+    return drum_pattern.parse(text, kit, mapping, '<message>', max_notes)
+
+
+def names_a_file(text: str) -> bool:
+    """Is a request a file path (one line, not XML, not a grid), or the pattern itself?"""
     stripped = text.strip()
-    if stripped and '\n' not in stripped and not stripped.startswith('<') \
-            and not stripped.lower().startswith('bpm'):
-        return drum_pattern.load(pathlib.Path(stripped).expanduser(), kit, mapping)
-    return drum_pattern.parse(text, kit, mapping, '<message>')
+    return bool(stripped) and '\n' not in stripped and not stripped.startswith('<') \
+        and not stripped.lower().startswith('bpm')
+
+
+_QUOTED = re.compile(r"'[^']*'" + r'|"[^"]*"')
+
+
+def redact(message: str) -> str:
+    """A pattern error without what the file said: quoted text (instrument names, lines,
+    values read from it) becomes '...', so a diagnostic names file, line and reason only."""
+    return _QUOTED.sub("'...'", message)
 
 
 def plan_json(pattern, plan) -> str:
@@ -139,7 +204,12 @@ class DrumNode(Node):
             description='start from the last /joint_states pose (else from pose home)'))
         self.declare_parameter('instrument_map', [''], ParameterDescriptor(
             description="extra instrument -> pad mapping, entries 'NAME=pad' or 'ID=pad'"))
-        for name in list(PARAMETERS) + ['start_from_joint_states', 'instrument_map']:
+        self.declare_parameter('pattern_dirs', [str(PATTERNS_DIR), '.'], ParameterDescriptor(
+            description='folders whose files (and their subfolders) a pattern path may name'))
+        for name, (default_value, text, _, _) in LIMITS.items():
+            self.declare_parameter(name, default_value, ParameterDescriptor(description=text))
+        for name in [*PARAMETERS, *LIMITS, 'start_from_joint_states', 'instrument_map',
+                     'pattern_dirs']:
             error = check_parameter(name, self.get_parameter(name).value)
             if error:
                 raise ValueError(error)
@@ -177,10 +247,17 @@ class DrumNode(Node):
 
     def _on_pattern(self, msg: String):
         try:
-            pattern = read_request(msg.data, self.kit, self.mapping())
+            pattern = read_request(msg.data, self.kit, self.mapping(),
+                                   self.get_parameter('pattern_dirs').value,
+                                   self.get_parameter('max_file_bytes').value,
+                                   self.get_parameter('max_notes').value)
         except drum_pattern.PatternError as err:
-            self._reject(f'pattern rejected: {err}', {'reason': 'bad_pattern',
-                                                      'error': str(err)})
+            # a file's content never goes out (the message's own text may: its sender wrote it)
+            text = redact(str(err)) if names_a_file(msg.data) else str(err)
+            self._reject(f'pattern rejected: {text}', {'reason': 'bad_pattern',
+                                                       'error': text})
+            return
+        if self._too_big(pattern):
             return
         start = self._q_now if self.get_parameter('start_from_joint_states').value else None
         plan = drum_planner.plan(pattern, self.model, self.strike_params(), start_q=start)
@@ -202,6 +279,20 @@ class DrumNode(Node):
             'source': pattern.source, 'notes': len(plan.strikes), 'bpm': pattern.bpm,
             'swing': pattern.swing, 'points': len(plan.t_s),
             'duration_s': f'{plan.duration_s:.3f}', 'offset_s': f'{plan.offset_s:.3f}'})
+
+    def _too_big(self, pattern) -> bool:
+        """Refuse a pattern over max_notes or max_pattern_s before planning (True: refused):
+        planning samples the whole pattern, so a huge one would take the node down."""
+        notes, duration_s = len(pattern.notes), float(pattern.duration_s)
+        max_notes = self.get_parameter('max_notes').value
+        max_s = self.get_parameter('max_pattern_s').value
+        if notes <= max_notes and math.isfinite(duration_s) and duration_s <= max_s:
+            return False
+        self._reject(f'pattern rejected: {pattern.source}: {notes} notes over '
+                     f'{duration_s:.0f} s; the limits are max_notes {max_notes} and '
+                     f'max_pattern_s {max_s:g}', {'reason': 'too_big', 'notes': notes,
+                                                  'duration_s': round(duration_s, 3)})
+        return True
 
     def _reject(self, text, values):
         self.get_logger().error(text)

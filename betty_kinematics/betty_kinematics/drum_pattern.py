@@ -48,6 +48,7 @@ SWING_TICKS = 6              # Hydrogen: MAX_NOTES (192) / 32, the delay at swin
 LEADLAG_TICKS = 5            # Hydrogen: leadlag 1 = 5 ticks late
 MIN_BPM = 10.0               # Hydrogen's tempo range
 MAX_BPM = 400.0
+MAX_REPEAT = 1000             # a grid's `repeat` (each repeat copies every note)
 GRID_VELOCITY = {'x': 0.8, 'X': 1.0, 'o': 0.8, 'O': 1.0}
 GRID_REST = set('.-_')
 
@@ -303,7 +304,8 @@ def _h2_sequence(root, xml: _SongXml, patterns, swing, tick_s) -> tuple:
 _SETTING = re.compile(r'^(bpm|swing|steps_per_beat|repeat)\s+(\S+)$', re.IGNORECASE)
 
 
-def parse_grid(text: str, kit=None, mapping=None, name: str = '<grid>') -> Pattern:
+def parse_grid(text: str, kit=None, mapping=None, name: str = '<grid>',
+               max_notes: int | None = None) -> Pattern:
     """Text grid -> Pattern (format in the module docstring)."""
     kit = kit or _default_model().drum_kit()
     pads = PadMap(kit, mapping)
@@ -352,8 +354,9 @@ def parse_grid(text: str, kit=None, mapping=None, name: str = '<grid>') -> Patte
                 number = int(value)
             except ValueError:
                 number = 0
-            if number < 1 or (key == 'steps_per_beat' and number > 48):
-                limit = '1..48' if key == 'steps_per_beat' else '>= 1'
+            if number < 1 or (key == 'steps_per_beat' and number > 48) or \
+                    (key == 'repeat' and number > MAX_REPEAT):
+                limit = '1..48' if key == 'steps_per_beat' else f'1..{MAX_REPEAT}'
                 raise PatternError(f'{name}:{lineno}: {key} {value!r} must be an integer '
                                    f'{limit}')
             if key == 'steps_per_beat':
@@ -367,6 +370,9 @@ def parse_grid(text: str, kit=None, mapping=None, name: str = '<grid>') -> Patte
         if len(cells) != n_steps:
             raise PatternError(f'{name}:{lineno}: "{inst}" has {len(cells)} steps, the first '
                                f'row (line {rows[0][3]}) has {n_steps}')
+    hits = repeat * sum(c in GRID_VELOCITY for _, _, cells, _ in rows for c in cells)
+    if max_notes is not None and hits > max_notes:     # counted before any note is made
+        raise PatternError(f'{name}: {hits} notes, more than max_notes {max_notes}')
     step_s = 60.0 / (bpm * per_beat)
     out = []
     for r in range(repeat):
@@ -382,20 +388,46 @@ def parse_grid(text: str, kit=None, mapping=None, name: str = '<grid>') -> Patte
 
 
 # -- entry points --------------------------------------------------------------------------
-def parse(text: str, kit=None, mapping=None, name: str = '<text>') -> Pattern:
+def parse(text: str, kit=None, mapping=None, name: str = '<text>',
+          max_notes: int | None = None) -> Pattern:
     """Either format, told apart by content: XML (starts with '<') or the text grid."""
     if text.lstrip().startswith('<'):
         return parse_h2song(text, kit, mapping, name)
-    return parse_grid(text, kit, mapping, name)
+    return parse_grid(text, kit, mapping, name, max_notes)
 
 
-def load(path, kit=None, mapping=None) -> Pattern:
-    """A pattern file: ``.h2song`` / ``.xml`` as Hydrogen XML, anything else by content."""
+def read_file(path, max_bytes: int = 1 << 20) -> str:
+    """The text of a pattern file: a regular file (not a FIFO or a device, which could block
+    or never end) of at most max_bytes, UTF-8. PatternError names the file and the reason."""
+    import os
+    import stat
     path = pathlib.Path(path)
     try:
-        text = path.read_text(encoding='utf-8')
-    except (OSError, UnicodeDecodeError) as exc:
-        raise PatternError(f'{path}: cannot read the pattern: {exc}') from None
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    except OSError as exc:
+        raise PatternError(f'{path}: cannot open the pattern: {exc.strerror}') from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise PatternError(f'{path}: not a regular file')
+        data = os.read(fd, max_bytes + 1)           # /proc files say size 0: read, bounded
+    except OSError as exc:
+        raise PatternError(f'{path}: cannot read the pattern: {exc.strerror}') from None
+    finally:
+        os.close(fd)
+    if len(data) > max_bytes:
+        raise PatternError(f'{path}: larger than {max_bytes} bytes')
+    try:
+        return data.decode('utf-8')
+    except UnicodeDecodeError:
+        raise PatternError(f'{path}: not UTF-8 text') from None
+
+
+def load(path, kit=None, mapping=None, max_bytes: int = 1 << 20,
+         max_notes: int | None = None) -> Pattern:
+    """A pattern file: ``.h2song`` / ``.xml`` as Hydrogen XML, anything else by content."""
+    path = pathlib.Path(path)
+    text = read_file(path, max_bytes)
     if path.suffix.lower() in ('.h2song', '.xml'):
         return parse_h2song(text, kit, mapping, str(path))
-    return parse(text, kit, mapping, str(path))
+    return parse(text, kit, mapping, str(path), max_notes)

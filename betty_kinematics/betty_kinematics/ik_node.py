@@ -20,10 +20,12 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from betty_description import default
+from betty_kinematics import safety
 from betty_kinematics import trajectory
 from betty_ros import diagnostics
 from betty_ros import messages
@@ -48,8 +50,25 @@ PARAMETERS = {
 }
 
 
+# bounds on what one path may ask for: beyond them the path is refused at once (ERROR), so a
+# huge or endless input cannot block the node or make a trajectory of hours
+LIMITS = {
+    'max_poses': (20000, 'most poses in one path', 1, 1_000_000),
+    'max_duration_s': (600.0, 'longest trajectory [s]', 1.0, 36000.0),
+    'clearance_m': (safety.DEFAULT_CLEARANCE_M, 'least gap of the arm from the board and '
+                    'the torso on every trajectory sample [m]', 0.0, 0.05),
+}
+
+
 def check_parameter(name, value):
     """None if `value` is fine for parameter `name`, else the reason (no side effects)."""
+    if name in LIMITS:
+        _, _, lo, hi = LIMITS[name]
+        kind = int if name == 'max_poses' else float
+        if isinstance(value, bool) or not isinstance(value, kind) \
+                or not math.isfinite(value) or not (lo <= value <= hi):
+            return f'{name} must be a number in [{lo}, {hi}], got {value!r}'
+        return None
     if name == 'start_from_joint_states':
         return None if isinstance(value, bool) else f'{name} must be a bool, got {value!r}'
     if name not in PARAMETERS:
@@ -71,7 +90,9 @@ class IkNode(Node):
                                    ParameterDescriptor(description=text))
         self.declare_parameter('start_from_joint_states', True, ParameterDescriptor(
             description='start from the last /joint_states pose (else from pose home)'))
-        for name in list(PARAMETERS) + ['start_from_joint_states']:
+        for name, (default_value, text, _, _) in LIMITS.items():
+            self.declare_parameter(name, default_value, ParameterDescriptor(description=text))
+        for name in list(PARAMETERS) + list(LIMITS) + ['start_from_joint_states']:
             error = check_parameter(name, self.get_parameter(name).value)
             if error:
                 raise ValueError(error)
@@ -85,7 +106,9 @@ class IkNode(Node):
         self.traj_pub = self.create_publisher(JointTrajectory, '/betty/joint_trajectory',
                                               reliable)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Path, '/betty/drawing_path', self._on_path, reliable)
+        # raw: a path's size is checked before it is turned into Python objects
+        self.create_subscription(Path, '/betty/drawing_path', self._on_raw_path, reliable,
+                                 raw=True)
         self.create_subscription(JointState, '/joint_states', self._on_joint_states, 10)
         self.get_logger().info(f'ready: /betty/drawing_path -> /betty/joint_trajectory '
                                f'({", ".join(self.joint_names)})')
@@ -102,6 +125,21 @@ class IkNode(Node):
         if q is not None:
             self._q_now = q
 
+    def _on_raw_path(self, raw: bytes):
+        count = messages.path_pose_count(raw)
+        limit = self.get_parameter('max_poses').value
+        if count is not None and count > limit:
+            self._reject(-1, (math.nan,) * 3, 'TOO_MANY_POSES',
+                         f'{count} poses, more than max_poses {limit}: split the drawing or '
+                         'raise max_poses')
+            return
+        try:
+            msg = deserialize_message(raw, Path)
+        except Exception as exc:        # noqa: BLE001 - any bad bytes: an ERROR, not a crash
+            self._reject(-1, (math.nan,) * 3, 'MALFORMED', f'not a nav_msgs/Path: {exc}')
+            return
+        self._on_path(msg)
+
     def _on_path(self, msg: Path):
         stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
         key = (stamp, msg.header.frame_id, len(msg.poses))
@@ -116,14 +154,39 @@ class IkNode(Node):
             self._reject(-1, (math.nan,) * 3, 'WRONG_FRAME',
                          f"path frame {msg.header.frame_id!r}, expected 'torso'")
             return
+        limit = self.get_parameter('max_poses').value
+        if len(msg.poses) > limit:
+            self._reject(-1, (math.nan,) * 3, 'TOO_MANY_POSES',
+                         f'{len(msg.poses)} poses, more than max_poses {limit}: split the '
+                         'drawing or raise max_poses')
+            return
         points = np.array([[ps.pose.position.x, ps.pose.position.y, ps.pose.position.z]
                            for ps in msg.poses], dtype=float).reshape(-1, 3)
+        if self._too_long(points):
+            return
+        refused = safety.off_area(points, self.model)
+        if refused is not None:
+            index, reason, text = refused
+            self._reject(index, points[index], reason, text)
+            return
         q_start = self._q_now if self.get_parameter('start_from_joint_states').value else None
         try:
             traj = trajectory.plan(points, q_start=q_start, params=self.timing_params(),
                                    arm=ARM, model=self.model)
         except trajectory.PlanError as err:
             self._reject(err.index, err.point_m, err.reason, str(err))
+            return
+        refused = safety.collision(traj.q_rad, self.model,
+                                   self.get_parameter('clearance_m').value)
+        if refused is not None:                   # nothing moves into the body or the board
+            sample, reason, text = refused
+            self._reject(sample, traj.p_m[sample], reason, text)
+            return
+        cap_s = self.get_parameter('max_duration_s').value
+        if traj.duration_s > cap_s:
+            self._reject(-1, (math.nan,) * 3, 'TOO_LONG',
+                         f'the trajectory would take {traj.duration_s:.0f} s, more than '
+                         f'max_duration_s {cap_s:g}: nothing sent')
             return
         self.traj_pub.publish(self._to_msg(traj))
         self._q_now = traj.q_rad[-1].copy()
@@ -135,6 +198,21 @@ class IkNode(Node):
             'poses': len(points), 'points': len(traj), 'duration_s': f'{traj.duration_s:.3f}',
             'pen_down_length_m': f'{traj.pen_down_length_m:.4f}',
             'pen_up_length_m': f'{traj.pen_up_length_m:.4f}'})
+
+    def _too_long(self, points) -> bool:
+        """Refuse at once a path no trajectory could draw within max_duration_s: its length
+        at the fastest allowed pen speed is a lower bound on the time (True: refused)."""
+        finite = points[np.isfinite(points).all(axis=1)]
+        length_m = float(np.linalg.norm(np.diff(finite, axis=0), axis=1).sum())
+        fastest = max(self.get_parameter('pen_speed_m_s').value,
+                      self.get_parameter('travel_speed_m_s').value)
+        cap_s = self.get_parameter('max_duration_s').value
+        if length_m / fastest <= cap_s:
+            return False
+        self._reject(-1, (math.nan,) * 3, 'TOO_LONG',
+                     f'the path is {length_m:.1f} m long: at least {length_m / fastest:.0f} s '
+                     f'to draw, more than max_duration_s {cap_s:g}: nothing sent')
+        return True
 
     def _reject(self, index, point, reason, text):
         x, y, z = (float(v) for v in point)

@@ -115,7 +115,8 @@ def test_unplayable_roll_is_reported_and_nothing_is_played(rig):
 
 
 @pytest.mark.parametrize('data, words', [
-    ('/no/such/pattern.h2song', 'cannot read'),
+    ('/no/such/pattern.h2song', 'outside the folders drum_node may read'),
+    (str(PATTERNS / 'no_such.h2song'), 'cannot open'),
     ('bpm 1000\nkick x\n', 'impossible tempo'),
     ('<song><bpm>100</bpm>', 'bad XML at line 1'),
     ('bpm 100\ncowbell x\n', 'unknown instrument "cowbell"'),
@@ -165,3 +166,62 @@ def test_process_exits_zero_on_sigint(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+
+def _refused_within_2_s(rig, data):
+    """Send a request; -> the ERROR status, asserting it came within 2 s."""
+    import time
+    before = len(rig.statuses())
+    t0 = time.monotonic()
+    rig.pub.publish(String(data=data))
+    assert rig.spin_until(lambda: len(rig.statuses()) > before, 10.0)
+    took_s = time.monotonic() - t0
+    status = rig.statuses()[-1]
+    assert status.level == DiagnosticStatus.ERROR and took_s < 2.0, (took_s, status.message)
+    assert not rig.of('traj')
+    return status
+
+
+def _text_of(status) -> str:
+    return status.message + ' '.join(kv.value for kv in status.values)
+
+
+@pytest.mark.parametrize('path, words', [('/proc/self/environ', 'outside the folders'),
+                                         ('/etc/shadow', 'outside the folders'),
+                                         ('/dev/zero', 'outside the folders')])
+def test_files_outside_the_allowed_folders_are_refused_unread(rig, path, words):
+    import os
+    status = _refused_within_2_s(rig, path)
+    assert words in status.message
+    assert os.environ.get('PATH', 'x') not in _text_of(status)
+
+
+def test_a_fifo_a_device_and_a_big_file_are_refused_and_nothing_leaks(ros, tmp_path):
+    import os
+    fifo = tmp_path / 'pattern.fifo'
+    os.mkfifo(fifo)
+    secret = tmp_path / 'secret.txt'
+    secret.write_text('root:$y$j9T$SECRETHASH:19000:0:99999:7:::\n')
+    big = tmp_path / 'big.txt'
+    big.write_bytes(b'x' * 2_000_000)
+    rig = Rig(start_from_joint_states=False, pattern_dirs=[str(tmp_path), '/dev', str(PATTERNS)])
+    try:
+        assert 'not a regular file' in _refused_within_2_s(rig, str(fifo)).message
+        assert 'not a regular file' in _refused_within_2_s(rig, '/dev/zero').message
+        assert 'larger than' in _refused_within_2_s(rig, str(big)).message
+        status = _refused_within_2_s(rig, str(secret))
+        assert 'SECRETHASH' not in _text_of(status) and '$y$' not in _text_of(status)
+        assert 'secret.txt' in status.message          # the name and the reason, only
+        rig.pub.publish(String(data=str(PATTERNS / 'rock_beat_100.h2song')))
+        assert rig.spin_until(lambda: rig.of('traj'), 30.0)    # and the node lives
+    finally:
+        rig.close()
+
+
+def test_huge_patterns_are_refused_before_planning(rig):
+    assert 'repeat' in _refused_within_2_s(rig, 'bpm 100\nrepeat 100000000\nkick x...\n').message
+    assert 'max_notes' in _refused_within_2_s(rig, 'bpm 100\nkick ' + 'x' * 1_000_000).message
+    song = (PATTERNS / 'rock_beat_100.h2song').read_text().replace(
+        '<size>192</size>', '<size>240000000000</size>', 1)
+    assert 'max_pattern_s' in _refused_within_2_s(rig, song).message

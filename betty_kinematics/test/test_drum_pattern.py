@@ -120,7 +120,7 @@ def test_mapping_to_an_unknown_pad_is_refused():
 def test_parse_tells_the_formats_apart_and_load_reports_missing_files(tmp_path):
     assert dp.parse(song(notes=[(0, 0)])).notes[0].pad == 'kick'
     assert dp.parse('bpm 100\nhihat x\n', kit=KIT).notes[0].pad == 'hihat'
-    with pytest.raises(dp.PatternError, match='cannot read'):
+    with pytest.raises(dp.PatternError, match='cannot open'):
         dp.load(tmp_path / 'missing.h2song')
 
 

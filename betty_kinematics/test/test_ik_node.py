@@ -223,3 +223,53 @@ def test_process_exits_zero_on_sigint(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def _answered_within(rig, seconds, count):
+    """Spin until `count` statuses have come; -> the time it took [s]."""
+    import time
+    t0 = time.monotonic()
+    assert rig.spin_until(lambda: len(rig.statuses()) >= count, seconds + 5.0)
+    return time.monotonic() - t0
+
+
+@pytest.mark.parametrize('poses, reason', [(100_000, 'TOO_MANY_POSES'), (10_000, 'TOO_LONG')])
+def test_a_huge_or_endless_path_is_refused_at_once_and_the_node_lives(rig, poses, reason):
+    a, b = square_stroke()[1], square_stroke()[2]          # 60 mm apart on the sheet
+    path = np.where((np.arange(poses) % 2 == 0)[:, None], a, b)
+    msg = path_msg(path)
+    rig.path_pub.publish(msg)
+    took_s = _answered_within(rig, 2.0, 1)
+    status = rig.statuses()[-1]
+    values = {kv.key: kv.value for kv in status.values}
+    assert status.level == DiagnosticStatus.ERROR and values['reason'] == reason
+    assert took_s < 2.0, took_s
+    rig.spin_for(0.2)
+    assert rig.trajs == []
+    rig.path_pub.publish(path_msg(square_stroke()))      # and the next good path is drawn
+    assert rig.spin_until(lambda: rig.trajs)
+
+
+def test_a_trajectory_longer_than_the_cap_is_refused(ros):
+    rig = Rig(start_from_joint_states=False, max_duration_s=1.0)
+    try:
+        rig.path_pub.publish(path_msg(square_stroke()))
+        assert rig.spin_until(lambda: rig.statuses())
+        values = {kv.key: kv.value for kv in rig.statuses()[-1].values}
+        assert values['reason'] == 'TOO_LONG' and rig.trajs == []
+    finally:
+        rig.close()
+
+
+@pytest.mark.parametrize('path, reason', [
+    ([(0.0, -0.28, 0.04), (0.02, -0.28, 0.08)], 'COLLISION'),
+    ([(0.15, -0.275, 0.05), (0.15, -0.29, 0.05), (0.15, -0.29, 0.13), (0.15, -0.275, 0.13)],
+     'OFF_AREA')])
+def test_a_path_into_the_body_or_off_the_area_is_refused(rig, path, reason):
+    rig.path_pub.publish(path_msg(path))
+    assert rig.spin_until(lambda: rig.statuses())
+    status = rig.statuses()[-1]
+    values = {kv.key: kv.value for kv in status.values}
+    assert status.level == DiagnosticStatus.ERROR and values['reason'] == reason
+    rig.spin_for(0.2)
+    assert rig.trajs == []

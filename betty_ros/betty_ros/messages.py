@@ -34,3 +34,19 @@ def trajectory_msg(joint_names, t_s, q_rad, qd_rad_s=None) -> JointTrajectory:
         points.append(point)
     msg.points = points
     return msg
+
+
+def path_pose_count(raw: bytes):
+    """The number of poses of a serialized nav_msgs/Path (CDR), read without deserializing
+    it (a 100 000-pose path takes seconds to turn into Python objects); None if `raw` is
+    not a plausible Path (the caller then deserializes and lets that fail)."""
+    if len(raw) < 16 or raw[1] not in (0, 1):       # encapsulation: CDR big / little endian
+        return None
+    order = 'little' if raw[1] == 1 else 'big'
+    body = raw[4:]                                   # stamp (8 bytes), then frame_id
+    length = int.from_bytes(body[8:12], order)
+    offset = 12 + length
+    offset += (-offset) % 4                          # the sequence length is 4-aligned
+    if offset + 4 > len(body):
+        return None
+    return int.from_bytes(body[offset:offset + 4], order)

@@ -3,6 +3,7 @@ import math
 
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
+import pytest
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
@@ -89,3 +90,16 @@ def test_declare_table_puts_defaults_and_bounds_in_the_descriptors(ros_context):
                         d.floating_point_range[0].to_value) == (spec.lo, spec.hi)
     finally:
         node.destroy_node()
+
+
+@pytest.mark.parametrize('frame', ['', 'torso', 'abc', 'a_longer_frame_name'])
+@pytest.mark.parametrize('count', [0, 1, 7, 1000])
+def test_path_pose_count_reads_the_serialized_length(frame, count):
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Path
+    from rclpy.serialization import serialize_message
+    msg = Path()
+    msg.header.frame_id = frame
+    msg.poses = [PoseStamped() for _ in range(count)]
+    assert messages.path_pose_count(serialize_message(msg)) == count
+    assert messages.path_pose_count(b'\x00\x01') is None

@@ -1,17 +1,17 @@
-"""face_edge_node: face detection and edges for the drawing (paper §4.5).
+"""face_edge_node: face detection and the portrait's line art (paper §4.5).
 
-Subscribes /camera/image_raw (stream: a face in `consecutive_detections` checks taken at
-least `detection_interval_s` apart triggers one drawing) and /betty/face_image (one image
-with a face triggers one drawing), both SensorData QoS. Publishes the line art of the
-largest face on /betty/face_edges (mono8, SensorData QoS): with `line_method` 'fdog' (the
-default) the portrait pipeline of `portrait` (landmarks, subject mask, flow-based lines,
-features, hatching for `style` 'sketch', at `detail`), with 'canny' the paper's Canny edges
-of the face crop (`margin`). With 'fdog' the sitter's mask goes out on /betty/face_subject
-(mono8, 255 = the sitter, the same pixels and header as the line art). Status on
-/diagnostics (an event at once, and a summary every second).
+Subscribes /camera/image_raw (stream, SensorData QoS: a face in `consecutive_detections`
+checks taken at least `detection_interval_s` apart triggers one drawing) and
+/betty/face_image (reliable QoS: one image with a face triggers one drawing). Publishes the
+line art of the largest face on /betty/face_edges (mono8, SensorData QoS): with
+`line_method` 'fdog' (the default) the portrait pipeline of `portrait` (landmarks, subject
+mask, flow-based lines, features, hatching for `style` 'sketch', at `detail`), with 'canny'
+the paper's Canny edges of the face crop (`margin`). With 'fdog' the sitter's mask goes out
+on /betty/face_subject (mono8, 255 = the sitter, the same pixels and header as the line
+art). Status on /diagnostics (an event at once, and a summary every second).
 A photo with no face publishes nothing downstream: it logs "no face found" and reports WARN.
 A malformed image message is rejected (ERROR on /diagnostics) and the node keeps running.
-Thin ROS adapter; the maths lives in face, edges, gate and image_msg.
+Thin ROS adapter; the maths lives in face, portrait, edges, gate and image_msg.
 """
 import time
 
@@ -19,6 +19,8 @@ import cv2
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.qos import ReliabilityPolicy
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
 
@@ -34,6 +36,7 @@ from betty_vision import params
 from betty_vision import portrait
 
 DIAG_NAME = 'face_edge_node'
+FACE_IMAGE_QOS = QoSProfile(depth=2, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class FaceEdgeNode(Node):
@@ -58,8 +61,10 @@ class FaceEdgeNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Image, '/camera/image_raw', self._on_stream,
                                  qos_profile_sensor_data)
+        # one photo, one drawing: it must arrive whatever its size, so reliable (a plain
+        # publisher's default QoS matches it); the camera stream stays SensorData
         self.create_subscription(Image, '/betty/face_image', self._on_face_image,
-                                 qos_profile_sensor_data)
+                                 FACE_IMAGE_QOS)
         self.create_timer(1.0, self._publish_summary)
 
     # -- parameters -------------------------------------------------------------------------

@@ -4,12 +4,15 @@ Parameters: source ('' = the bundled face photo, a file, a folder, or a webcam i
 as '0'), rate_hz, topic (default /camera/image_raw; /betty/face_image for one drawing),
 frame_id, once (publish a single image, as soon as a subscriber is matched, then keep
 running idle). A source that cannot be opened or read is logged and reported on
-/diagnostics (ERROR, repeated every second while it lasts); the node keeps running. SensorData QoS.
+/diagnostics (ERROR, repeated every second while it lasts); the node keeps running.
+QoS: SensorData on a camera topic, reliable on /betty/face_image (one photo must arrive).
 Thin ROS adapter; reading lives in image_source, conversion in image_msg.
 """
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.qos import ReliabilityPolicy
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
 
@@ -39,7 +42,10 @@ class ImagePublisher(Node):
         self.topic = self.get_parameter('topic').value
         self.once = bool(self.get_parameter('once').value)
         self.published = 0
-        self.image_pub = self.create_publisher(Image, self.topic, qos_profile_sensor_data)
+        # /betty/face_image takes one photo reliably; a camera stream is SensorData
+        qos = (QoSProfile(depth=2, reliability=ReliabilityPolicy.RELIABLE)
+               if self.topic == '/betty/face_image' else qos_profile_sensor_data)
+        self.image_pub = self.create_publisher(Image, self.topic, qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         spec = self.get_parameter('source').value
         self.source_error = None

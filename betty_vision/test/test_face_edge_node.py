@@ -22,7 +22,8 @@ class Probe:
         p.create_subscription(Image, '/betty/face_edges', self.edges.append,
                               qos_profile_sensor_data)
         p.create_subscription(DiagnosticArray, '/diagnostics', self.diags.append, 10)
-        self.face_pub = p.create_publisher(Image, '/betty/face_image', qos_profile_sensor_data)
+        # a plain publisher, default QoS (reliable): /betty/face_image takes it
+        self.face_pub = p.create_publisher(Image, '/betty/face_image', 10)
         self.stream_pub = p.create_publisher(Image, '/camera/image_raw',
                                              qos_profile_sensor_data)
         assert rig.spin_until(lambda: self.face_pub.get_subscription_count() > 0
@@ -53,6 +54,19 @@ def test_a_face_image_gives_edges(make_rig, astronaut):
     assert edges.shape == (size, size) and 0.01 < (edges > 0).mean() < 0.12
     assert rig.spin_until(lambda: any('published' in s.message
                                       for s in probe.statuses(diagnostics.OK)))
+
+
+def test_a_phone_size_photo_from_a_plain_publisher_arrives(make_rig):
+    import pathlib
+
+    import cv2
+    photo = cv2.imread(str(pathlib.Path(__file__).resolve().parents[2] / 'bench' / 'portraits'
+                           / 'biden.jpg'))
+    assert photo.shape[:2] == (2204, 970)             # 6.4 MB as bgr8
+    rig = make_rig(FaceEdgeNode)
+    probe = Probe(rig)
+    probe.face_pub.publish(image(photo))
+    assert rig.spin_until(lambda: bool(probe.edges), timeout_s=20.0)
 
 
 def test_no_face_sends_nothing_and_warns(make_rig, coffee):

@@ -32,6 +32,7 @@ MAX_PAYLOAD_BYTE = 0xFE
 
 CMD_SYNC_WRITE_8 = 0x01
 CMD_SYNC_WRITE_10 = 0x03
+EIGHT_BIT_CMDS = frozenset({0x01})   # the paper's frame (bytes 0..0xFE); all others are 7-bit
 CMD_KERNEL = 0x05
 CMD_TORQUE_REPORT = 0x81
 CMD_STATUS = 0x82
@@ -268,6 +269,10 @@ def decode_frame(data: bytes, accept: Optional[Iterable[int]] = None):
     if HEADER in payload:
         raise ProtocolError(f'0xFF inside the payload of CMD 0x{cmd:02X} at byte '
                             f'{2 + payload.index(HEADER)}')
+    if cmd not in EIGHT_BIT_CMDS and max(payload, default=0) > 0x7F:
+        at = next(i for i, v in enumerate(payload) if v > 0x7F)
+        raise ProtocolError(f'CMD 0x{cmd:02X} is a 7-bit frame: byte {2 + at} is '
+                            f'0x{payload[at]:02X}, above 0x7F')
     expected = checksum(cmd, payload)
     if data[-1] != expected:
         raise ProtocolError(f'CMD 0x{cmd:02X}: checksum 0x{data[-1]:02X}, '
@@ -336,6 +341,10 @@ class StreamDecoder:
                     self.bad_frames += 1
                     buf.clear()
                     buf.append(b)
+                    continue
+                if b > 0x7F and buf[1] not in EIGHT_BIT_CMDS:   # bit 7 in a 7-bit frame
+                    self.bad_frames += 1
+                    buf.clear()
                     continue
                 buf.append(b)
                 continue

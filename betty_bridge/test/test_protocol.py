@@ -209,3 +209,15 @@ def test_vectors_streams_give_the_counted_frames():
         # byte by byte gives the same
         dec2 = p.StreamDecoder(accept)
         assert [f for b in data for f in dec2.feed(bytes([b]))] == frames
+
+
+def test_a_7bit_frame_with_bit_7_set_is_refused_even_with_a_right_checksum():
+    good = bytearray(p.encode_sync_write_full([520] * 10, 100))
+    good[5] |= 0x80
+    good[-1] = p.checksum(good[1], bytes(good[2:-1]))
+    with pytest.raises(p.ProtocolError, match='above 0x7F'):
+        p.decode_frame(bytes(good), accept=p.TO_FIRMWARE)
+    dec = p.StreamDecoder(p.TO_FIRMWARE)
+    assert dec.feed(bytes(good)) == [] and dec.bad_frames == 1
+    paper = p.encode_sync_write([1000] * 10, 100)        # the paper frame: 8-bit bytes
+    assert max(paper[2:-1]) > 0x7F and p.decode_frame(paper, accept=p.TO_FIRMWARE)

@@ -100,12 +100,15 @@ def ros_args(node_name: str = None, params: dict = None, remaps: dict = None) ->
 
 
 def _die_with_parent() -> None:
-    """In the child, before exec: Linux sends it SIGTERM when the job that started it dies,
-    even by SIGKILL (prctl PR_SET_PDEATHSIG), so no node outlives its job."""
+    """In the child, before exec: Linux kills it when the job that started it dies, even by
+    SIGKILL (prctl PR_SET_PDEATHSIG), so no node outlives its job. SIGKILL, not SIGTERM: a
+    node still starting up (rclpy's handler installed, not yet spinning) would take a
+    SIGTERM as a shutdown request it never acts on. A job that ends normally has stopped
+    its nodes cleanly before, so this only ever fires when the job itself was killed."""
     import ctypes
     pr_set_pdeathsig = 1
     try:
-        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM, 0, 0, 0)
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGKILL, 0, 0, 0)
     except (OSError, AttributeError):       # not Linux: the job's own clean-up stops them
         pass
 

@@ -78,6 +78,11 @@ uint8_t proto_decode_byte(proto_decoder_t *d, uint8_t byte)
             d->state = PROTO_CMD;
             return 0;
         }
+        if (byte > 0x7Fu && d->cmd != PROTO_CMD_SYNC8) {
+            d->bad_frames++;                /* bit 7 in a 7-bit frame: PROTOCOL.md forbids it */
+            d->state = PROTO_HUNT;
+            return 0;
+        }
         d->payload[d->have++] = byte;
         if (d->have == d->need) {
             d->state = PROTO_CK;

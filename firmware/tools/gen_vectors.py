@@ -203,6 +203,11 @@ def build():
     stream('pc_reports_in_noise', garbage(rng, 6) + rep + garbage(rng, 3) + sta
            + corrupt_ck(sta) + rep, 3, 1, 'pc')
     stream('pc_report_cut_by_status', rep[:20] + sta, 1, 1, 'pc')
+    # 7-bit frames (every CMD but 0x01): a payload byte above 0x7F is a bad frame, even with
+    # a right checksum (bit 7 would otherwise be dropped silently)
+    high = bytearray(good10[2:-1])
+    high[3] |= 0x80
+    stream('bit7_in_a_7bit_payload_is_bad', frame(0x03, bytes(high)) + good8, 1, 1)
     return '\n'.join(lines) + '\n'
 
 

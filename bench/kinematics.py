@@ -29,6 +29,7 @@ import platform
 import statistics
 import time
 
+import benchlib
 import numpy as np
 
 from betty_description import default
@@ -42,14 +43,6 @@ TARGET_IK_POINTS_S = 5e6
 TARGET_SPEEDUP = 1000.0
 TARGET_ERROR_M = 1e-9
 
-
-def pin_one_core():
-    try:
-        cpu = sorted(os.sched_getaffinity(0))[-1]
-        os.sched_setaffinity(0, {cpu})
-        return cpu
-    except (AttributeError, OSError):
-        return None
 
 
 def best_rate(fn, n, repeats):
@@ -152,7 +145,7 @@ def main():
     ap.add_argument('--out', type=pathlib.Path, default=RESULTS)
     args = ap.parse_args()
     load_1min = os.getloadavg()[0]
-    cpu = pin_one_core()
+    cpu = benchlib.pin_one_core(last=True)
     m = default()
     rng = np.random.default_rng(args.seed)
     rows = [bench_arm(m, arm, args.points, args.rtb_points, args.repeats, rng)

@@ -27,6 +27,7 @@ import platform
 import statistics
 import time
 
+import benchlib
 import cv2
 import numpy as np
 import vpype as vp
@@ -71,9 +72,8 @@ def main():
     parser.add_argument('--out', type=pathlib.Path, default=RESULTS)
     args = parser.parse_args()
     cv2.setNumThreads(1)
-    if hasattr(os, 'sched_setaffinity'):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    print('load average (1, 5, 15 min) at start: %.2f %.2f %.2f' % os.getloadavg())
+    benchlib.pin_one_core()
+    benchlib.print_load()
     area = default().drawing_area
     config = planner.PlannerConfig()
     rows, table3 = [], []

@@ -25,8 +25,10 @@ import os
 import pathlib
 import platform
 import statistics
+import sys
 import time
 
+import benchlib
 import cv2
 import numpy as np
 from PIL import Image
@@ -204,8 +206,7 @@ def main():
     args.styles = [s for s in args.styles.split(',') if s]
     args.repeats = 1 if args.quick else args.repeats
     cv2.setNumThreads(1)
-    if hasattr(os, 'sched_setaffinity'):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    benchlib.pin_one_core()
     load_start = os.getloadavg()
     print('load average (1, 5, 15 min) at start: %.2f %.2f %.2f' % load_start)
     model = default()
@@ -277,7 +278,12 @@ def main():
            'load_average_1_5_15': os.getloadavg()}
     (args.out / 'portrait.json').write_text(json.dumps(out, indent=1, default=str) + '\n')
     print(f'wrote {args.out / "portrait.json"} and {args.out / "portraits.png"}')
+    if counts['error']:          # a photo the pipeline crashed on fails the bench, loudly
+        print(f'bench/portrait.py: {counts["error"]} photos failed with an error',
+              file=sys.stderr)
+        return 1
+    return 0
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

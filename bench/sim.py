@@ -32,11 +32,13 @@ import statistics
 import sys
 import time
 
+import benchlib
 from betty_sim.sheet import Sheet
 from betty_sim.twin import Twin
 import mujoco
 import numpy as np
 
+from betty_description import commands as shared_commands
 from betty_description import default
 from betty_description import mjcf
 from betty_kinematics import trajectory
@@ -48,14 +50,6 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = REPO / 'bench' / 'results' / 'sim.json'
 TARGET_RTF = 20.0
 
-
-def pin_one_core():
-    try:
-        cpu = sorted(os.sched_getaffinity(0))[-1]
-        os.sched_setaffinity(0, {cpu})
-        return cpu
-    except (AttributeError, OSError):
-        return None
 
 
 def portrait_path(robot, sheet, rng, n_strokes, poses_per_stroke=40, step_mm=1.5):
@@ -99,11 +93,12 @@ def make_twin(kind: str, protocol: str = 'full10') -> Twin:
         return Twin(settings=settings, ink=False, contacts=False)
     if kind == 'ink':
         return Twin(settings=settings)
-    params = kernel_timing.KernelParams(pc_frame_bytes=14 if protocol == 'paper8' else 25)
-    try:
+    params = kernel_timing.KernelParams(pc_frame_bytes=shared_commands.frame_bytes(protocol))
+    try:      # the firmware's own PID: without it this section measures something else
         pid = firmware_pid.Pid.load()
-    except firmware_pid.PidUnavailable:
-        pid = None
+    except firmware_pid.PidUnavailable as exc:
+        raise SystemExit(f'bench/sim.py: the kernel section cannot run: {exc} '
+                         '(run `make firmware`)') from None
     return Twin(settings=settings, kernel=kernel_timing.KernelModel(10, params, pid=pid))
 
 
@@ -196,7 +191,7 @@ def main(argv=None) -> int:
     ap.add_argument('--out', type=pathlib.Path, default=RESULTS)
     args = ap.parse_args(argv)
 
-    cpu = pin_one_core()
+    cpu = benchlib.pin_one_core(last=True)
     load = os.getloadavg()[0]
     robot = default()
     sheet = Sheet.from_robot(robot)

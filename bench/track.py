@@ -32,6 +32,8 @@ import sys
 import tempfile
 import time
 
+import benchlib  # noqa: E402
+
 os.environ.setdefault('MUJOCO_GL', 'egl')
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / 'tests'))
 
@@ -160,10 +162,7 @@ def main(argv=None) -> int:
         frames = frames or kept
     render = render_ms()            # as the twin renders: unpinned (llvmpipe uses threads)
     cv2.setNumThreads(1)
-    try:
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    except (AttributeError, OSError):
-        pass
+    benchlib.pin_one_core()
     anchor = anchors(frames, args.repeats)
     anchor['render_ms'] = render
 

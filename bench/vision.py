@@ -33,6 +33,7 @@ import platform
 import statistics
 import time
 
+import benchlib
 import cv2
 import numpy as np
 import skimage.data
@@ -128,9 +129,8 @@ def main():
     parser.add_argument('--out', type=pathlib.Path, default=RESULTS)
     args = parser.parse_args()
     cv2.setNumThreads(1)
-    if hasattr(os, 'sched_setaffinity'):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    print('load average (1, 5, 15 min) at start: %.2f %.2f %.2f' % os.getloadavg())
+    benchlib.pin_one_core()
+    benchlib.print_load()
     frames = make_frames()
     grays = [(label, cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), truth) for label, f, truth in frames]
     for _, g, _ in grays:                       # warm up the cascade and caches

@@ -17,7 +17,6 @@ import threading
 import time
 import tty
 
-from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import pytest
@@ -25,12 +24,12 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
-from trajectory_msgs.msg import JointTrajectoryPoint
 
 from betty_bridge import protocol
 from betty_bringup import graph
 from betty_description import commands
 from betty_description import default
+from betty_ros import messages
 from betty_ros import testing
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
@@ -125,14 +124,8 @@ def bus_goals(packets):
 
 
 def trajectory(names, points):
-    msg = JointTrajectory()
-    msg.joint_names = names
-    for t, q in points:
-        pt = JointTrajectoryPoint()
-        pt.positions = [float(x) for x in q]
-        pt.time_from_start = Duration(sec=int(t), nanosec=int(round((t % 1) * 1e9)))
-        msg.points.append(pt)
-    return msg
+    """[(t_s, positions)] -> JointTrajectory of `names` (no velocities)."""
+    return messages.trajectory_msg(names, [t for t, _ in points], [q for _, q in points])
 
 
 class Probe:

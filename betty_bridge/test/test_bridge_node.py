@@ -5,7 +5,6 @@ side: topics, parameters, rejection of bad input, diagnostics, link loss.
 """
 
 from betty_bridge.bridge_node import BridgeNode
-from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
@@ -13,10 +12,10 @@ import pytest
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
-from trajectory_msgs.msg import JointTrajectoryPoint
 
 from betty_description import commands
 from betty_description import default
+from betty_ros import messages
 from betty_ros import testing
 
 M = default()
@@ -63,14 +62,8 @@ def rig(ros, fake_firmware):
 
 
 def trajectory(names, points):
-    msg = JointTrajectory()
-    msg.joint_names = names
-    for t, q in points:
-        pt = JointTrajectoryPoint()
-        pt.positions = [float(x) for x in q]
-        pt.time_from_start = Duration(sec=int(t), nanosec=int(round((t % 1) * 1e9)))
-        msg.points.append(pt)
-    return msg
+    """[(t_s, positions)] -> JointTrajectory of `names` (no velocities)."""
+    return messages.trajectory_msg(names, [t for t, _ in points], [q for _, q in points])
 
 
 def test_trajectory_reaches_the_servos_and_progress_is_reported(rig, fake_firmware):

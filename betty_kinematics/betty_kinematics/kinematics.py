@@ -123,6 +123,17 @@ def _as_points(value, name) -> np.ndarray:
 
 
 # -- forward kinematics ----------------------------------------------------------------------
+def _arm_terms(q, c):
+    """The terms FK and the Jacobian share: cos/sin of each joint, the shoulder-to-hand
+    reach in the arm's plane rho = l0 + l1 cos q3, its height h = l1 sin q3, u = cos q2 rho."""
+    c1, s1 = np.cos(q[..., 0]), np.sin(q[..., 0])
+    c2, s2 = np.cos(q[..., 1]), np.sin(q[..., 1])
+    c3, s3 = np.cos(q[..., 2]), np.sin(q[..., 2])
+    rho = c.l0_m + c.l1_m * c3
+    h = c.l1_m * s3
+    return c1, s1, c2, s2, c3, s3, rho, h, c2 * rho
+
+
 def fk(q, arm: str = 'right', model=None) -> np.ndarray:
     """Pen-tip position of `arm`.
 
@@ -131,12 +142,7 @@ def fk(q, arm: str = 'right', model=None) -> np.ndarray:
     """
     c = chain(arm, model)
     q = _as_points(q, 'q')
-    c1, s1 = np.cos(q[..., 0]), np.sin(q[..., 0])
-    c2, s2 = np.cos(q[..., 1]), np.sin(q[..., 1])
-    c3, s3 = np.cos(q[..., 2]), np.sin(q[..., 2])
-    rho = c.l0_m + c.l1_m * c3
-    h = c.l1_m * s3
-    u = c2 * rho
+    c1, s1, c2, s2, c3, s3, rho, h, u = _arm_terms(q, c)
     out = np.empty(q.shape, dtype=float)
     out[..., 0] = c1 * u + s1 * h + c.shoulder_m[0]
     out[..., 1] = s1 * u - c1 * h + c.shoulder_m[1]
@@ -192,12 +198,7 @@ def jacobian(q, arm: str = 'right', model=None) -> np.ndarray:
     """
     c = chain(arm, model)
     q = _as_points(q, 'q')
-    c1, s1 = np.cos(q[..., 0]), np.sin(q[..., 0])
-    c2, s2 = np.cos(q[..., 1]), np.sin(q[..., 1])
-    c3, s3 = np.cos(q[..., 2]), np.sin(q[..., 2])
-    rho = c.l0_m + c.l1_m * c3
-    h = c.l1_m * s3
-    u = c2 * rho
+    c1, s1, c2, s2, c3, s3, rho, h, u = _arm_terms(q, c)
     x = c1 * u + s1 * h           # shoulder-relative hand position
     y = s1 * u - c1 * h
     j = np.zeros(q.shape[:-1] + (3, 3))

@@ -1,9 +1,6 @@
 """drum_node in-process (topics, rejection before publishing, parameters) and as a process."""
 import json
 import pathlib
-import signal
-import subprocess
-import sys
 import time
 
 from betty_kinematics.drum_node import PATTERN_TOPIC
@@ -27,11 +24,6 @@ from betty_ros import testing
 
 M = default()
 PATTERNS = pathlib.Path(__file__).resolve().parent.parent / 'patterns'
-
-
-@pytest.fixture(scope='module')
-def ros():
-    yield from testing.default_context()
 
 
 class Rig(testing.Rig):
@@ -144,34 +136,16 @@ def test_instrument_map_parameter(ros):
     assert parse_mapping(['9=kick', 'Tom Low = tom']) == {9: 'kick', 'Tom Low': 'tom'}
 
 
-def test_process_exits_zero_on_sigint(tmp_path):
-    log = tmp_path / 'drum_node.log'
-    with open(log, 'w') as out:
-        proc = subprocess.Popen([sys.executable, '-m', 'betty_kinematics.drum_node'],
-                                stdout=out, stderr=subprocess.STDOUT)
-    try:
-        deadline = time.monotonic() + 20.0
-        while time.monotonic() < deadline and 'ready' not in log.read_text():
-            assert proc.poll() is None, log.read_text()
-            time.sleep(0.05)
-        assert 'ready' in log.read_text(), log.read_text()
-        proc.send_signal(signal.SIGINT)
-        t0 = time.monotonic()
-        time.sleep(0.05)
-        proc.send_signal(signal.SIGINT)       # a second one during clean-up
-        rc = proc.wait(timeout=5.0)
-        assert rc == 0, log.read_text()
-        assert time.monotonic() - t0 < 5.0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+def test_process_exits_zero_on_sigint(ros):
+    code, seconds, out = testing.run_node_and_interrupt(
+        None, 'betty_kinematics.drum_node', 'drum_node', second_sigint_s=0.05)
+    assert code == 0, out
+    assert seconds < 5.0 and 'Traceback' not in out
 
 
 
 def _refused_within_2_s(rig, data):
     """Send a request; -> the ERROR status, asserting it came within 2 s."""
-    import time
     before = len(rig.statuses())
     t0 = time.monotonic()
     rig.pub.publish(String(data=data))

@@ -1,7 +1,4 @@
 """ik_node in-process (topics, rejection, diagnostics, parameters) and as a process (SIGINT)."""
-import signal
-import subprocess
-import sys
 import time
 
 from betty_kinematics.ik_node import STATUS_NAME
@@ -25,11 +22,6 @@ from betty_ros import testing
 
 M = default()
 LIFT = M.board.pen_lift_m
-
-
-@pytest.fixture(scope='module')
-def ros():
-    yield from testing.default_context()
 
 
 class Rig(testing.Rig):
@@ -203,31 +195,15 @@ def test_start_pose_comes_from_joint_states(ros):
         r.close()
 
 
-def test_process_exits_zero_on_sigint(tmp_path):
-    log = tmp_path / 'ik_node.log'
-    with open(log, 'w') as out:
-        proc = subprocess.Popen([sys.executable, '-m', 'betty_kinematics.ik_node'],
-                                stdout=out, stderr=subprocess.STDOUT)
-    try:
-        deadline = time.monotonic() + 20.0
-        while time.monotonic() < deadline and 'ready' not in log.read_text():
-            assert proc.poll() is None, log.read_text()
-            time.sleep(0.05)
-        assert 'ready' in log.read_text(), log.read_text()
-        proc.send_signal(signal.SIGINT)
-        t0 = time.monotonic()
-        rc = proc.wait(timeout=5.0)
-        assert rc == 0, log.read_text()
-        assert time.monotonic() - t0 < 5.0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+def test_process_exits_zero_on_sigint(ros):
+    code, seconds, out = testing.run_node_and_interrupt(
+        None, 'betty_kinematics.ik_node', 'ik_node')
+    assert code == 0, out
+    assert seconds < 5.0 and 'Traceback' not in out
 
 
 def _answered_within(rig, seconds, count):
     """Spin until `count` statuses have come; -> the time it took [s]."""
-    import time
     t0 = time.monotonic()
     assert rig.spin_until(lambda: len(rig.statuses()) >= count, seconds + 5.0)
     return time.monotonic() - t0

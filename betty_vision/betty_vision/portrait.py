@@ -18,8 +18,9 @@ Pipeline (every number below is a field of `PortraitConfig`, set by `detail`):
    time fits `line_budget_s`, pieces on the face ranking `face_priority` times their size;
 5. features from the landmarks, drawn as smooth curves (Catmull-Rom through the points),
    listed in `features`: each eye an iris (radius `iris_frac` x eye width, clipped by the
-   lids, centred on the darkest part of the eye) and a pupil, and its lids wherever the
-   photo's own lash line and shading (FDoG) miss them; the lips their outer outline and the
+   lids, centred on the darkest part of the eye) and a pupil, drawn clean (FDoG lines inside
+   the eye between the lids are dropped), and its lids wherever the photo's own lash line
+   and shading (FDoG) miss them; the lips their outer outline and the
    mouth line (both inner lines when the mouth is open), replacing FDoG's lines there
    (which merge into loops with the nose and chin); the nostrils; brows and jaw wherever
    no FDoG line runs near the landmark curve. So the features are always there;
@@ -337,17 +338,24 @@ def _iris(gray, points, idx, frac):
     return centre, radius
 
 
-def feature_regions(points: np.ndarray, size: int, features=('lips',)) -> np.ndarray:
-    """(68, 2) frame landmarks -> (N, N) bool: the lips, where the landmark curves replace
-    the FDoG lines (grown by ~1 % of the face width); FDoG's own mouth lines merge into
-    loops with the nose and chin shading."""
+def feature_regions(points: np.ndarray, size: int, features=('eyes', 'lips')) -> np.ndarray:
+    """(68, 2) frame landmarks -> (N, N) bool: where the landmark curves replace the FDoG
+    lines. The lips, grown by ~1 % of the face width (FDoG's mouth lines merge into loops
+    with the nose and chin shading); the inside of each eye between its lids, shrunk by a
+    pixel, so that the iris and pupil are drawn clean while the photo's own lash line and
+    shading along the lids stay (FDoG's dark band there swallows the iris otherwise)."""
     w = lm.face_width(points)
-    replaced = np.zeros((size, size), np.uint8)
+    lips = np.zeros((size, size), np.uint8)
     if 'lips' in features:
         outer = catmull_rom(points[lm.LIPS_OUTER], closed=True)
-        cv2.fillPoly(replaced, [np.round(outer).astype(np.int32)], 1)
+        cv2.fillPoly(lips, [np.round(outer).astype(np.int32)], 1)
     grow = max(1, int(round(0.012 * w)))
-    return cv2.dilate(replaced, np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)) > 0
+    replaced = cv2.dilate(lips, np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)) > 0
+    eyes = np.zeros((size, size), np.uint8)
+    for idx in (lm.EYE_R, lm.EYE_L) if 'eyes' in features else ():
+        upper, lower = _eye_curves(points, idx)
+        cv2.fillPoly(eyes, [np.round(np.vstack([upper, lower[1:]])).astype(np.int32)], 1)
+    return replaced | (cv2.erode(eyes, np.ones((3, 3), np.uint8)) > 0)
 
 
 def feature_layer(gray: np.ndarray, points: np.ndarray, fdog_lines: np.ndarray,
@@ -374,10 +382,9 @@ def feature_layer(gray: np.ndarray, points: np.ndarray, fdog_lines: np.ndarray,
         ring = np.zeros((size, size), np.uint8)
         cv2.circle(ring, tuple(int(v) for v in np.round(centre)), int(round(radius)), 255, 1)
         canvas |= ring & (eye * 255)
-        # the pupil: a dark disc, drawn as rings 2 px apart (the pen fills it)
-        pupil = max(1, int(round(0.45 * radius)))
-        for r in range(pupil, 0, -2):
-            cv2.circle(canvas, tuple(int(v) for v in np.round(centre)), r, 255, 1)
+        # the pupil: a small ring the pen's width all but fills
+        cv2.circle(canvas, tuple(int(v) for v in np.round(centre)),
+                   max(1, int(round(0.4 * radius))), 255, 1)
     if 'lips' in want:
         _poly(canvas, catmull_rom(points[lm.LIPS_OUTER], closed=True), closed=True)
         inner = points[lm.LIPS_INNER]

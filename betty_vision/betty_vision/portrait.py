@@ -25,9 +25,9 @@ Pipeline (every number below is a field of `PortraitConfig`, set by `detail`):
    (which merge into loops with the nose and chin); the nostrils; brows and jaw wherever
    no FDoG line runs near the landmark curve. So the features are always there;
 6. tone (`style='sketch'` only): regions darker than `hatch_levels` fractions of the skin's
-   median grey are hatched with parallel lines `hatch_spacing_px` apart, one direction per
-   level (45 deg, then -45 deg: cross-hatching), each line's pieces joined into a zigzag
-   where the turn stays inside the region, so the pen rarely lifts.
+   median grey are hatched with parallel lines at 45 deg, `hatch_spacing_px` apart, each
+   darker level adding the lines halfway between (lines never cross: a cross-hatch mesh is
+   traced as one tangle); the longest pieces first within `hatch_budget_s`.
 Output: `Portrait` with the line art ((size_px, size_px) uint8, 255 = ink: the mono8 of
 /betty/face_edges), the subject mask, the landmarks in line-art pixels and the frame in
 photo pixels. Nothing here imports rclpy.
@@ -198,7 +198,8 @@ def _head_shapes(points: np.ndarray, size: int) -> dict:
             'crown': crown, 'w': w}
 
 
-def _fill(shape, size, draw) -> np.ndarray:
+def _fill(size, draw) -> np.ndarray:
+    """A (size, size) bool mask of what `draw(canvas)` paints on a blank uint8 canvas."""
     canvas = np.zeros((size, size), np.uint8)
     draw(canvas)
     return canvas > 0
@@ -219,17 +220,17 @@ def subject_mask(photo_bgr: np.ndarray, points: np.ndarray, frame: tuple, size: 
     k = g / context[2]
     s = _head_shapes((points - np.array(context[:2])) * k, g)
     (hc, (ha, hb), _) = s['head']
-    hull = _fill(None, g, lambda c: cv2.fillConvexPoly(c, np.round(s['hull']).astype(np.int32), 1))
+    hull = _fill(g, lambda c: cv2.fillConvexPoly(c, np.round(s['hull']).astype(np.int32), 1))
     face_core = cv2.erode(hull.astype(np.uint8), np.ones((3, 3), np.uint8), iterations=2) > 0
-    chest = _fill(None, g, lambda c: cv2.fillConvexPoly(
+    chest = _fill(g, lambda c: cv2.fillConvexPoly(
         c, np.round(s['chest']).astype(np.int32), 1))
-    crown = _fill(None, g, lambda c: cv2.fillConvexPoly(
+    crown = _fill(g, lambda c: cv2.fillConvexPoly(
         c, np.round(s['crown']).astype(np.int32), 1))
     face_core |= (chest | crown) & small_inside
-    head = _fill(None, g, lambda c: cv2.ellipse(c, s['head'], 1, -1))
-    big_head = _fill(None, g, lambda c: cv2.ellipse(
+    head = _fill(g, lambda c: cv2.ellipse(c, s['head'], 1, -1))
+    big_head = _fill(g, lambda c: cv2.ellipse(
         c, (hc, (1.3 * ha, 1.2 * hb), 0.0), 1, -1))
-    body = _fill(None, g, lambda c: (
+    body = _fill(g, lambda c: (
         cv2.fillConvexPoly(c, np.round(s['neck']).astype(np.int32), 1),
         cv2.fillConvexPoly(c, np.round(s['shoulders']).astype(np.int32), 1)))
     envelope = big_head | body
@@ -431,7 +432,6 @@ def hatch_layer(gray: np.ndarray, region_of_interest: np.ndarray, skin_grey: flo
     half = size * 0.75
     t = np.arange(-half, half, 0.5)
     centre = np.array([size / 2.0, size / 2.0])
-    prev_end = None
     for j, off in enumerate(np.arange(-half, half, fine)):
         level = next(k for k in range(levels) if j % 2 ** (levels - 1 - k) == 0)
         region = regions[level]
@@ -450,17 +450,7 @@ def hatch_layer(gray: np.ndarray, region_of_interest: np.ndarray, skin_grey: flo
                 continue
             p, q = line[a], line[b - 1]
             cv2.line(out, _pt(p), _pt(q), 255, 1)
-            prev_end = q
-    del prev_end
     return out > 0
-
-
-def _inside_segment(region, a, b) -> bool:
-    s = np.linspace(0, 1, 8)[:, None]
-    pts = np.round(a + s * (b - a)).astype(int)
-    size = region.shape[0]
-    pts = np.clip(pts, 0, size - 1)
-    return bool(region[pts[:, 1], pts[:, 0]].all())
 
 
 def _pt(p):

@@ -69,11 +69,11 @@ class DrawWatcher(Node):
         self.seen = Observed()
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.face_pub = self.create_publisher(Image, '/betty/face_image', reliable)
-        self.create_subscription(Image, '/betty/face_edges', self._on_edges,
+        self.edges_sub = self.create_subscription(Image, '/betty/face_edges', self._on_edges,
                                  qos_profile_sensor_data)
         self.create_subscription(Image, '/betty/face_subject', self._on_subject,
                                  qos_profile_sensor_data)
-        self.create_subscription(Path, '/betty/drawing_path', self._on_path, 10)
+        self.path_sub = self.create_subscription(Path, '/betty/drawing_path', self._on_path, 10)
         # to send again what a node did not take (job.AskAgain): a path ik_node did not
         # answer (it ignores a copy by stamp), a trajectory the hardware did not start
         self.path_pub = self.create_publisher(Path, '/betty/drawing_path', reliable)
@@ -232,8 +232,12 @@ def _stage_start(r):
     args, w, procs, timings, progress = r.args, r.w, r.procs, r.timings, r.progress
     progress.show('start', 0.0)
     # the photo goes out once, best effort: face_edge_node must have matched this publisher
+    # what this job only watches must have matched too: a plan published before the
+    # planner matched this job's reader is not delivered to it
     if not job.spin_until(w, lambda: not w.endpoints_missing()
-                          and w.face_pub.get_subscription_count() > 0,
+                          and w.face_pub.get_subscription_count() > 0
+                          and w.edges_sub.get_publisher_count() > 0
+                          and w.path_sub.get_publisher_count() > 1,   # the planner and this job
                           args.start_timeout_s, procs):
         raise StageFailed(rep.EXIT_FAILED, f'nodes not up after {args.start_timeout_s} s: '
                           f'waiting for {w.endpoints_missing() or ["/betty/face_image match"]}')

@@ -159,8 +159,9 @@ def run(args) -> tuple:
     if photo is None:
         return rep.EXIT_BAD_ARGUMENTS, f'cannot read an image from {image_path}'
     hardware = 'bridge' if args.robot else 'sim'
-    if args.robot and job.serial_port_problem(args.port):     # before any stage runs
-        return rep.EXIT_LINK_FAILURE, job.serial_port_problem(args.port)
+    port_problem = job.serial_port_problem(args.port) if args.robot else ''
+    if port_problem:                                          # before any stage runs
+        return rep.EXIT_LINK_FAILURE, port_problem
     out = pathlib.Path(args.out)
     report = {'image': str(image_path), 'hardware': hardware, 'protocol': args.protocol,
               'style': args.style, 'detail': args.detail}

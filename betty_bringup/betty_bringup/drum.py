@@ -163,8 +163,9 @@ def run(args) -> tuple:
     except drum_pattern.PatternError as exc:
         return rep.EXIT_BAD_ARGUMENTS, str(exc)
     hardware = 'bridge' if args.robot else 'sim'
-    if args.robot and job.serial_port_problem(args.port):     # before any stage runs
-        return rep.EXIT_LINK_FAILURE, job.serial_port_problem(args.port)
+    port_problem = job.serial_port_problem(args.port) if args.robot else ''
+    if port_problem:                                          # before any stage runs
+        return rep.EXIT_LINK_FAILURE, port_problem
     out = pathlib.Path(args.out)
     progress = job.Progress()
     result = {'pattern': str(pattern_path), 'hardware': hardware, 'bpm': pattern.bpm,

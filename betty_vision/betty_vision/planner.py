@@ -22,11 +22,12 @@ Two modes:
   The distance is measured within a row only, as the text describes; vertical lines are
   therefore not thinned.
 - `strokes` (default): thin to 1 px (skimage skeletonize), trace 8-connected pixels into
-  polylines, map to mm, merge strokes whose ends lie within `merge_tol_mm`, simplify
-  (Douglas-Peucker, `simplify_tol_mm`), drop strokes shorter than `min_stroke_mm`, order
-  them to cut pen-up travel (greedy nearest neighbour with reversal from `start_mm`, then
-  2-opt over the stroke order with reversal and Or-opt moves of runs of up to 3 strokes,
-  in turn until neither improves).
+  polylines; lines wider than the pen are drawn as wide as they are, by contours that fill
+  them (`bands`, `fill_bands`); map to mm, merge strokes whose ends lie within
+  `merge_tol_mm`, simplify (Douglas-Peucker, `simplify_tol_mm`), drop strokes shorter
+  than `min_stroke_mm`, order them to cut pen-up travel (greedy nearest neighbour with
+  reversal from `start_mm`, then 2-opt over the stroke order with reversal and Or-opt
+  moves of runs of up to 3 strokes, in turn until neither improves).
 An empty edge image gives an empty Plan whose `message` says so. Nothing here imports rclpy.
 """
 from __future__ import annotations
@@ -34,6 +35,7 @@ from __future__ import annotations
 import dataclasses
 import time
 
+import cv2
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial import cKDTree
@@ -52,6 +54,8 @@ class PlannerConfig:
     merge_tol_mm: float = 1.2         # strokes whose ends are this close are joined [mm]
     keep_aspect: bool = True          # one scale for both image axes, centred
     two_opt_passes: int = 30          # upper bound on 2-opt passes and local-search rounds
+    pen_width_mm: float = 0.5         # line width of the pen (the twin's sheet draws with it)
+    fill_bands: bool = True           # lines wider than the pen: drawn as wide, see `bands`
     start_mm: tuple = (0.0, 0.0)      # pen position before the first stroke, sheet mm
 
     def __post_init__(self):
@@ -60,7 +64,8 @@ class PlannerConfig:
         pd = self.pixel_distance
         if isinstance(pd, bool) or not isinstance(pd, (int, np.integer)) or pd < 1:
             raise ValueError(f'pixel_distance must be an integer >= 1, got {pd!r}')
-        for name in ('simplify_tol_mm', 'smooth_mm', 'min_stroke_mm', 'merge_tol_mm'):
+        for name in ('simplify_tol_mm', 'smooth_mm', 'min_stroke_mm', 'merge_tol_mm',
+                     'pen_width_mm'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value >= 0 and np.isfinite(value)):
                 raise ValueError(f'{name} must be a finite number >= 0, got {value!r}')
@@ -214,6 +219,45 @@ def trace(skeleton) -> list:
         idx = np.asarray(line)
         out.append(np.stack([idx // wp - 1, idx % wp - 1], axis=1))
     return out
+
+
+def bands(binary, pen_px: float) -> tuple:
+    """Lines wider than the pen -> (contour polylines, skeleton pixels they make redundant).
+
+    The line art's weight is part of the likeness (a dark brow, the shadowed side of the
+    nose, a lock of hair are wide lines), and one pen pass along the centre would draw them
+    all hairline thin. Each 8-connected piece whose half width (the largest distance of its
+    pixels to the paper, `d_max`) reaches 1 + pen_px / 2 is drawn as the pen would fill it:
+    closed contours at distance 1, 1 + pen_px, ... from the paper while they stay half a
+    pen inside the centre; its centre line (the skeleton) only where a gap wider than a
+    pen is left between the innermost contour and the centre.
+    -> ([(N, 2) int (row, col), closed], (H, W) bool: skeleton pixels to leave out)"""
+    mask = _as_binary(binary).astype(np.uint8)
+    count, labels = cv2.connectedComponents(mask, connectivity=8)
+    if count <= 1:
+        return [], np.zeros(mask.shape, bool)
+    dist = cv2.distanceTransform(np.pad(mask, 1), cv2.DIST_L2, 5)[1:-1, 1:-1]
+    d_max = np.zeros(count)
+    np.maximum.at(d_max, labels.ravel(), dist.ravel())
+    d_max[0] = 0.0
+    wide = d_max >= 1.0 + 0.5 * pen_px
+    contours = []
+    d_last = np.zeros(count)
+    level = 1.0
+    while True:
+        live = wide & (level <= d_max - 0.5 * pen_px)
+        if not live[1:].any():
+            break
+        ring = (dist >= level) & live[labels]
+        found, _ = cv2.findContours(ring.astype(np.uint8), cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
+        for c in found:
+            c = c.reshape(-1, 2)[:, ::-1]
+            if len(c) >= 3:
+                contours.append(np.vstack([c, c[:1]]))
+        d_last[live] = level
+        level += pen_px
+    covered = wide & (d_max - d_last <= pen_px)
+    return contours, covered[labels] & (mask > 0)
 
 
 def polyline_length(points) -> float:
@@ -526,9 +570,14 @@ def edge_points_mm(edge_image, mapping: SheetMapping) -> np.ndarray:
 
 def plan_strokes(edge_image, mapping: SheetMapping, config: PlannerConfig) -> Plan:
     t0 = time.perf_counter()
-    skeleton = skeletonize(_as_binary(edge_image))
+    binary = _as_binary(edge_image)
+    skeleton = skeletonize(binary)
+    contours = []
+    if config.fill_bands:
+        contours, covered = bands(binary, config.pen_width_mm / mapping.mm_per_px_col)
+        skeleton &= ~covered
     t1 = time.perf_counter()
-    traced = trace(skeleton)
+    traced = trace(skeleton) + contours
     strokes = [mapping.pixels_to_sheet(p[:, 0], p[:, 1]) for p in traced]
     t2 = time.perf_counter()
     strokes = merge_strokes(strokes, config.merge_tol_mm)

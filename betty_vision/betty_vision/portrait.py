@@ -14,8 +14,11 @@ Pipeline (every number below is a field of `PortraitConfig`, set by `detail`):
    envelope of head and shoulders;
 4. lines: the flow-based DoG (`fdog`, Kang et al. 2007) of the contrast-normalised grey,
    kept inside the subject (plus a 2 px rim so that the silhouette line survives); pieces
-   shorter than `min_line_px` dropped, then the smallest pieces until the estimated drawing
-   time fits `line_budget_s`, pieces on the face ranking `face_priority` times their size;
+   shorter than `min_line_px` dropped. The pieces that touch the face keep their width (the
+   planner fills lines wider than the pen: a dark brow, the shadowed side of the nose are
+   wide lines), the others are thinned to centre lines, hairline. Then pieces are dropped
+   until the estimated drawing time fits `line_budget_s`: the face's own lines first,
+   longest first, within `face_share` of it, then the longest of the rest;
 5. features from the landmarks, drawn as smooth curves (Catmull-Rom through the points),
    listed in `features`: each eye an iris (radius `iris_frac` x eye width, clipped by the
    lids, centred on the darkest part of the eye) and a pupil, drawn clean (FDoG lines inside
@@ -26,10 +29,11 @@ Pipeline (every number below is a field of `PortraitConfig`, set by `detail`):
    no FDoG line runs near the landmark curve; the head's outline (`outline`: the subject
    mask's silhouette above the mouth, hair and ears, wherever no line runs near it). So
    the features are always there;
-6. tone (`style='sketch'` only): regions darker than `hatch_levels` fractions of the skin's
-   median grey are hatched with parallel lines at 45 deg, `hatch_spacing_px` apart, each
-   darker level adding the lines halfway between (lines never cross: a cross-hatch mesh is
-   traced as one tangle); the longest pieces first within `hatch_budget_s`.
+6. tone (`style='sketch'` only): the dark masses of the head off the face (hair, a hat),
+   darker than `hatch_levels` fractions of the skin's median grey, are hatched at 45 deg in
+   bands that never overlap (each darker band twice as dense), each patch one back-and-forth
+   stroke (`zigzag`); the lines inside the masses give way to it; the longest patches first
+   within `hatch_budget_s`.
 Output: `Portrait` with the line art ((size_px, size_px) uint8, 255 = ink: the mono8 of
 /betty/face_edges), the subject mask, the landmarks in line-art pixels and the frame in
 photo pixels. Nothing here imports rclpy.
@@ -41,6 +45,7 @@ import time
 
 import cv2
 import numpy as np
+from skimage.morphology import skeletonize
 
 from betty_vision import face as _face
 from betty_vision import fdog
@@ -67,16 +72,17 @@ class PortraitConfig:
     iris_frac: float = 0.21          # iris radius / eye width
     hatch_levels: tuple = (0.62, 0.38)   # hatch where grey < level x skin median grey
     hatch_spacing_px: float = 4.0
-    hatch_min_px: float = 8.0        # shorter hatch pieces are dropped [px]
+    hatch_min_px: float = 4.0        # shorter hatch lines are dropped [px]
     # drawing-time budget of the FDoG lines (the features are always drawn): the smallest
     # pieces go first until the estimate fits. Estimate per piece: a pen lift and travel
     # (`piece_cost_s`), plus its length at `pen_speed_mm_s` (corners included)
-    line_budget_s: float = 60.0
+    line_budget_s: float = 55.0
+    face_share: float = 0.7          # share of line_budget_s the face's own lines come first in
     hatch_budget_s: float = 30.0     # the same for the hatching of 'sketch' (longest first)
     piece_cost_s: float = 0.4        # fitted to betty_kinematics.trajectory's timing on the
     pen_speed_mm_s: float = 45.0     # bench portraits (blended lifts, time-optimal speeds)
-    face_priority: float = 3.0       # lines on the face (landmark hull) rank this much higher
     sheet_mm: float = 120.0          # side of the drawing area the art is mapped onto [mm]
+    pen_width_mm: float = 0.5        # the pen's line width (lines wider are filled) [mm]
     features: tuple = ('eyes', 'lips', 'nostrils', 'brows', 'jaw', 'outline')  # always drawn
 
     def __post_init__(self):
@@ -106,7 +112,7 @@ DETAIL_PRESETS = {
     'low': {'size_px': 256, 'fdog_tau': 0.35, 'fdog_sigma_c_px': 1.2, 'min_line_px': 24,
             'hatch_levels': (0.55,), 'hatch_spacing_px': 4.0, 'line_budget_s': 30.0},
     'medium': {'size_px': 320, 'fdog_tau': 0.5, 'fdog_sigma_c_px': 1.0, 'min_line_px': 14,
-               'hatch_levels': (0.62, 0.38), 'hatch_spacing_px': 4.0, 'line_budget_s': 60.0},
+               'hatch_levels': (0.62, 0.38), 'hatch_spacing_px': 4.0, 'line_budget_s': 55.0},
     'high': {'size_px': 400, 'fdog_tau': 0.65, 'fdog_sigma_c_px': 1.0, 'min_line_px': 10,
              'hatch_levels': (0.7, 0.45, 0.3), 'hatch_spacing_px': 4.0, 'line_budget_s': 80.0},
 }
@@ -430,51 +436,128 @@ def outline_layer(subject: np.ndarray, points: np.ndarray, lines: np.ndarray) ->
 
 
 # -- tone ----------------------------------------------------------------------------------------
-def hatch_layer(gray: np.ndarray, region_of_interest: np.ndarray, skin_grey: float,
-                config: PortraitConfig, keep_out: np.ndarray) -> np.ndarray:
-    """Hatching of the dark regions of the subject -> (N, N) bool hatch lines.
-
-    One direction (45 deg) for all levels: level k (darker) adds the lines halfway between
-    those of level k - 1, so the line density doubles with each level and the lines never
-    cross (crossing lines would merge into a mesh when the planner traces them).
-    """
-    size = gray.shape[0]
-    smooth = cv2.GaussianBlur(gray, (0, 0), 2.0).astype(float)
-    out = np.zeros((size, size), np.uint8)
-    levels = len(config.hatch_levels)
-    fine = config.hatch_spacing_px / 2 ** (levels - 1)
-    r = max(1, int(round(config.hatch_spacing_px / 2)))
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-    regions = []
-    for level in config.hatch_levels:
-        region = (smooth < level * skin_grey) & region_of_interest & ~keep_out
-        region = cv2.morphologyEx(region.astype(np.uint8), cv2.MORPH_OPEN, kernel) > 0
-        regions.append(region)
-    angle = np.pi / 4
-    d = np.array([np.cos(angle), np.sin(angle)])           # along the hatch lines
-    n = np.array([-d[1], d[0]])                            # across them
-    half = size * 0.75
+def hatch_segments(region: np.ndarray, spacing_px: float, angle_rad: float,
+                   min_px: float = 0.0, offset_px: float = 0.0) -> list:
+    """(N, N) bool region -> [[(p, q), ...] per hatch line]: the parts of parallel lines at
+    `angle_rad`, `spacing_px` apart (shifted by `offset_px` across them), that lie inside
+    the region, each at least `min_px` long; p -> q runs along +direction."""
+    size_y, size_x = region.shape
+    d = np.array([np.cos(angle_rad), np.sin(angle_rad)])        # along the hatch lines
+    n = np.array([-d[1], d[0]])                                 # across them
+    half = 0.75 * max(size_x, size_y)
     t = np.arange(-half, half, 0.5)
-    centre = np.array([size / 2.0, size / 2.0])
-    for j, off in enumerate(np.arange(-half, half, fine)):
-        level = next(k for k in range(levels) if j % 2 ** (levels - 1 - k) == 0)
-        region = regions[level]
+    centre = np.array([size_x / 2.0, size_y / 2.0])
+    lines = []
+    for off in np.arange(-half + offset_px, half, spacing_px):
         line = centre + off * n + t[:, None] * d
-        if j % 2:
-            line = line[::-1]
         xi, yi = np.round(line[:, 0]).astype(int), np.round(line[:, 1]).astype(int)
-        ok = (xi >= 0) & (xi < size) & (yi >= 0) & (yi < size)
+        ok = (xi >= 0) & (xi < size_x) & (yi >= 0) & (yi < size_y)
         inside = np.zeros(len(line), bool)
         inside[ok] = region[yi[ok], xi[ok]]
-        if not inside.any():
-            continue
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], inside.view(np.int8), [0]])))
-        for a, b in zip(edges[::2], edges[1::2]):
-            if (b - a) * 0.5 < config.hatch_min_px:
+        segments = []
+        if inside.any():
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], inside.view(np.int8), [0]])))
+            for i, j in zip(edges[::2], edges[1::2]):
+                if (j - 1 - i) * 0.5 >= max(min_px, 1.0):
+                    segments.append((line[i], line[j - 1]))
+        lines.append(segments)
+    return lines
+
+
+def zigzag(lines: list, region: np.ndarray, spacing_px: float) -> list:
+    """Hatch segments per line (`hatch_segments`) -> polylines: each segment is joined to one
+    on the next line, end to nearest end, when the link is short (<= 2.5 spacings) and runs
+    inside the region, so that a hatched patch is one back-and-forth stroke, not one pen
+    lift per line. -> [(M, 2) float arrays]."""
+    grown = cv2.dilate(region.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    h, w = region.shape
+
+    def inside(p, q):
+        for f in (0.25, 0.5, 0.75):
+            x, y = np.round(p + f * (q - p)).astype(int)
+            if not (0 <= x < w and 0 <= y < h and grown[y, x]):
+                return False
+        return True
+
+    done, open_chains = [], []          # chains whose last segment is on the previous line
+    for segments in lines:
+        taken, next_open = set(), []
+        for chain in open_chains:
+            end = chain[-1]
+            best, best_d, flip = None, 2.5 * spacing_px, False
+            for k, (p, q) in enumerate(segments):
+                if k in taken:
+                    continue
+                for pt, fl in ((p, False), (q, True)):
+                    dist = float(np.hypot(*(pt - end)))
+                    if dist <= best_d and inside(end, pt):
+                        best, best_d, flip = k, dist, fl
+            if best is None:
+                done.append(chain)
                 continue
-            p, q = line[a], line[b - 1]
-            cv2.line(out, _pt(p), _pt(q), 255, 1)
-    return out > 0
+            taken.add(best)
+            p, q = segments[best]
+            chain.extend([q, p] if flip else [p, q])
+            next_open.append(chain)
+        for k, (p, q) in enumerate(segments):
+            if k not in taken:
+                next_open.append([p, q])
+        open_chains = next_open
+    done.extend(open_chains)
+    return [np.array(c) for c in done]
+
+
+def tone_regions(smooth: np.ndarray, subject: np.ndarray, points: np.ndarray,
+                 skin_grey: float, config: PortraitConfig) -> list:
+    """-> [(region, spacing_px, angle_rad)]: where a draughtsman lays tone: the
+    dark masses of the head off the face, hair, a hat, a dark beard under the chin (darker than
+    `hatch_levels` of the skin's median grey), in bands that do not overlap, the darkest at
+    2 x `hatch_spacing_px` / 2 ** (levels - 1) and each lighter one at twice the spacing of
+    the next darker. The face itself keeps its lines: shading hatched across it reads as
+    dirt, not shadow, at this size."""
+    size = smooth.shape[0]
+    w = lm.face_width(points)
+    hull = np.zeros((size, size), np.uint8)
+    cv2.fillConvexPoly(hull, np.round(cv2.convexHull(points.astype(np.float32))).astype(
+        np.int32).reshape(-1, 2), 1)
+    k = max(1, int(round(0.04 * w)))
+    face = cv2.dilate(hull, np.ones((2 * k + 1, 2 * k + 1), np.uint8)) > 0
+    chin_y = float(points[8, 1])
+    head = np.zeros((size, size), bool)
+    head[:int(min(size, chin_y + 0.15 * w)), :] = True
+    r = max(1, int(round(config.hatch_spacing_px / 2)))
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    out = []
+    angle = np.pi / 4
+    levels = len(config.hatch_levels)
+    fine = 2 * config.hatch_spacing_px / 2 ** (levels - 1)      # the darkest band's spacing
+    darker = np.zeros((size, size), bool)
+    for i in reversed(range(levels)):            # darkest first: each band excludes darker
+        dark = (smooth < config.hatch_levels[i] * skin_grey) & subject & head & ~face
+        dark = cv2.morphologyEx(dark.astype(np.uint8), cv2.MORPH_OPEN, kernel) > 0
+        band = dark & ~cv2.dilate(darker.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(
+            bool)
+        out.append((band, fine * 2 ** (levels - 1 - i), angle))
+        darker |= dark
+    return out
+
+
+def hatch_layer(regions: list, keep_out: np.ndarray, config: PortraitConfig) -> np.ndarray:
+    """Tone regions (`tone_regions`) -> (N, N) bool zigzag hatching, clear of `keep_out`.
+
+    The bands of the dark parts share one direction and never overlap (each band leaves a
+    pixel's gap to the darker one), so lines never cross: a cross-hatch mesh would be traced
+    as one tangle. Every patch is drawn back and forth (`zigzag`)."""
+    canvas = np.zeros(keep_out.shape, np.uint8)
+    for region, spacing, angle in regions:
+        region = region & ~keep_out
+        if not region.any():
+            continue
+        segs = hatch_segments(region, spacing, angle, config.hatch_min_px)
+        for chain in zigzag(segs, region, spacing):
+            cv2.polylines(canvas, [np.round(chain).astype(np.int32).reshape(-1, 1, 2)],
+                          False, 255, 1, cv2.LINE_8)
+    return canvas > 0
 
 
 def _pt(p):
@@ -491,27 +574,60 @@ def _drop_small(mask: np.ndarray, min_px: int) -> np.ndarray:
     return keep[labels]
 
 
+def pen_path_px(mask: np.ndarray, pen_px: float) -> tuple:
+    """(N, N) bool lines -> (count, labels, (count - 1,) pen path of each 8-connected piece
+    [px]) as the planner draws it (`planner.bands`): a thin piece along its centre line,
+    a piece wider than the pen by contours that fill it (about its area / pen_px)."""
+    mask = mask.astype(np.uint8)
+    count, labels = cv2.connectedComponents(mask, connectivity=8)
+    if count <= 1:
+        return count, labels, np.zeros(0)
+    centre = np.bincount(labels[skeletonize(mask > 0)], minlength=count)[1:].astype(float)
+    area = np.bincount(labels.ravel(), minlength=count)[1:].astype(float)
+    dist = cv2.distanceTransform(np.pad(mask, 1), cv2.DIST_L2, 5)[1:-1, 1:-1]
+    d_max = np.zeros(count)
+    np.maximum.at(d_max, labels.ravel(), dist.ravel())
+    wide = d_max[1:] >= 1.0 + 0.5 * pen_px
+    return count, labels, np.where(wide, np.maximum(centre, area / pen_px), centre)
+
+
+def _thin_off(mask: np.ndarray, face: np.ndarray) -> np.ndarray:
+    """Lines that do not touch the face drawn hairline: their centre lines only. The weight
+    of a line (`planner.bands` fills wide ones) goes to the features; hair, ears and the
+    collar keep their shapes at a third of the pen time."""
+    count, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
+    on_face = np.zeros(count, bool)
+    on_face[np.unique(labels[face & mask])] = True
+    on_face[0] = False
+    return (mask & on_face[labels]) | (skeletonize(mask & ~on_face[labels]))
+
+
 def _fit_budget(mask: np.ndarray, config: PortraitConfig, budget_s: float | None = None,
-                thickness_px: float = 3.0, face: np.ndarray | None = None) -> np.ndarray:
-    """Keep the longest 8-connected pieces of a line mask within the time budget; pieces on
-    the `face` mask (if given) count `face_priority` times their length in the ranking."""
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), 8)
+                face: np.ndarray | None = None) -> np.ndarray:
+    """Keep 8-connected pieces of a line mask within the time budget: the pieces that touch
+    the `face` mask (if given) first, longest first, then the others, longest first. The
+    small lines of the face (an eye's corner, a nostril's wing, a crease) carry more of a
+    likeness than a long lock of hair."""
+    mm_per_px = config.sheet_mm / mask.shape[0]
+    count, labels, path_px = pen_path_px(mask, config.pen_width_mm / mm_per_px)
     if count <= 1:
         return mask
-    mm_per_px = config.sheet_mm / mask.shape[0]
-    # a piece's pen path: its pixel count (a thinned band: ~1/3 of it, a 1-px line: all)
-    area = stats[1:, cv2.CC_STAT_AREA].astype(float)
-    length_mm = area / thickness_px * mm_per_px
-    cost = config.piece_cost_s + length_mm / config.pen_speed_mm_s
-    score = area.copy()
+    cost = config.piece_cost_s + path_px * mm_per_px / config.pen_speed_mm_s
+    budget_s = config.line_budget_s if budget_s is None else budget_s
+    on_face = np.zeros(count - 1, bool)
     if face is not None:
         on_face = np.bincount(labels[face].ravel(), minlength=count)[1:] > 0
-        score[on_face] *= config.face_priority
-    order = np.argsort(-score, kind='stable')
-    budget_s = config.line_budget_s if budget_s is None else budget_s
-    keep_n = int(np.searchsorted(np.cumsum(cost[order]), budget_s, side='right'))
+    # the face's pieces first, longest first, within `face_share` of the budget; then the
+    # rest of the budget to the longest of all the others
+    first = np.flatnonzero(on_face)[np.argsort(-path_px[on_face], kind='stable')]
+    first = first[np.cumsum(cost[first]) <= config.face_share * budget_s]
+    rest = np.setdiff1d(np.arange(count - 1), first)
+    rest = rest[np.argsort(-path_px[rest], kind='stable')]
+    spent = float(cost[first].sum())
+    rest = rest[spent + np.cumsum(cost[rest]) <= budget_s]
     keep = np.zeros(count, bool)
-    keep[1 + order[:keep_n]] = True
+    keep[1 + first] = True
+    keep[1 + rest] = True
     return keep[labels]
 
 
@@ -552,11 +668,23 @@ def make(image: np.ndarray, box, config: PortraitConfig = PortraitConfig(),
     t4 = time.perf_counter()
     timings['fdog_s'] = t4 - t3
     replaced = feature_regions(pts, size, config.features)
-    found &= ~replaced
-    found = _drop_small(found, config.min_line_px)
     face_area = np.zeros((size, size), np.uint8)
     cv2.fillConvexPoly(face_area, np.round(cv2.convexHull(pts.astype(np.float32))).astype(
         np.int32).reshape(-1, 2), 1)
+    tone = []
+    if config.style == 'sketch':
+        # the tone replaces the lines inside the dark masses (hair, brows): their outlines
+        # stay, their insides are hatched
+        skin = float(np.median(cv2.GaussianBlur(norm, (0, 0), 2.0)[face_area > 0]))
+        tone = tone_regions(cv2.GaussianBlur(norm, (0, 0), 2.0).astype(float), subject, pts,
+                            skin, config)
+        masses = np.zeros((size, size), np.uint8)
+        for region, _, _ in tone:
+            masses |= region.astype(np.uint8)
+        found &= ~(cv2.erode(masses, np.ones((5, 5), np.uint8)) > 0)
+    found &= ~replaced
+    found = _drop_small(found, config.min_line_px)
+    found = _thin_off(found, face_area > 0)
     found = _fit_budget(found, config, face=face_area > 0)
     features = feature_layer(gray, pts, found, config)
     layers = {'fdog': found, 'features': features}
@@ -564,16 +692,10 @@ def make(image: np.ndarray, box, config: PortraitConfig = PortraitConfig(),
     if 'outline' in config.features:
         layers['outline'] = outline_layer(subject, pts, art)
         art = art | layers['outline']
-    if config.style == 'sketch':
-        hull = np.zeros((size, size), np.uint8)
-        cv2.fillConvexPoly(hull, np.round(cv2.convexHull(pts.astype(np.float32))).astype(
-            np.int32).reshape(-1, 2), 1)
-        skin = float(np.median(cv2.GaussianBlur(norm, (0, 0), 2.0)[hull > 0]))
-        keep_out = cv2.dilate(replaced.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
-        hatching = hatch_layer(norm, subject & ~cv2.dilate(
-            art.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool), skin, config,
-            keep_out)
-        hatching = _fit_budget(hatching, config, config.hatch_budget_s, thickness_px=1.0)
+    if tone:
+        keep_out = cv2.dilate((replaced | art).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+        hatching = hatch_layer(tone, keep_out, config)
+        hatching = _fit_budget(hatching, config, config.hatch_budget_s)
         layers['hatching'] = hatching
         art = art | hatching
     timings['lines_s'] = time.perf_counter() - t4

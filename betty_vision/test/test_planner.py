@@ -226,3 +226,43 @@ def test_smoothing_keeps_the_ends_and_the_shape():
     loop = np.vstack([loop, loop[:1]])
     closed = planner.smooth(loop, 0.5)
     np.testing.assert_allclose(closed[0], closed[-1])
+
+
+def _band_image():
+    """A 128 px image with a wide bar (9 px) and a hairline (1 px), both 80 px long."""
+    image = np.zeros((128, 128), np.uint8)
+    image[30:39, 20:100] = 255
+    image[90, 20:100] = 255
+    return image
+
+
+def test_bands_fill_lines_wider_than_the_pen_and_leave_thin_ones(area):
+    from betty_vision import metrics
+    image = _band_image()
+    filled = planner.plan(image, area)
+    thin = planner.plan(image, area, planner.PlannerConfig(fill_bands=False))
+    mm_per_px = filled.mapping.mm_per_px_col
+    px_per_mm = 1.0 / mm_per_px              # rasterise at the line art's own pixels
+    bar = np.zeros_like(image, bool)
+    bar[30:39, 20:100] = True
+    for plan, low, high in ((filled, 0.9, 1.01), (thin, 0.0, 0.5)):
+        ink = metrics.rasterize(plan.strokes, plan.sheet_size_mm, px_per_mm, 0.5) > 0
+        oy = int(round(plan.mapping.offset_v_mm * px_per_mm))
+        ox = int(round(plan.mapping.offset_u_mm * px_per_mm))
+        crop = ink[oy:oy + 128, ox:ox + 128]
+        share = crop[bar].mean()
+        assert low <= share <= high, share
+        assert crop[90, 30:90].mean() > 0.9                  # the hairline is drawn either way
+    # the hairline is one stroke in both; the bar is contours instead of one centre line
+    contours, covered = planner.bands(image, 0.5 / mm_per_px)
+    assert len(contours) >= 2 and covered[30:39, 20:100].any() and not covered[90].any()
+    assert all((c[0] == c[-1]).all() for c in contours)      # closed
+
+
+def test_bands_of_nothing_and_of_hairlines_only():
+    contours, covered = planner.bands(np.zeros((16, 16), np.uint8), 1.3)
+    assert contours == [] and not covered.any()
+    lines = np.zeros((32, 32), np.uint8)
+    lines[5, :] = lines[:, 7] = 255
+    contours, covered = planner.bands(lines, 1.3)
+    assert contours == [] and not covered.any()

@@ -182,3 +182,35 @@ def test_catmull_rom_passes_through_its_points():
 def test_bad_config_is_rejected(kwargs):
     with pytest.raises(ValueError):
         portrait.PortraitConfig(**kwargs)
+
+
+def test_the_face_has_the_weight_and_the_rest_is_hairline(astronaut):
+    """Lines that touch the face keep their width (the planner fills them); lines off the
+    face are centre lines, one pixel wide."""
+    from skimage.morphology import skeletonize
+    p = portrait.make(astronaut, face.detect(astronaut)[0])
+    fdog = p.layers['fdog']
+    hull = np.zeros(fdog.shape, np.uint8)
+    cv2.fillConvexPoly(hull, np.round(cv2.convexHull(p.points.astype(np.float32))).astype(
+        np.int32).reshape(-1, 2), 1)
+    count, labels = cv2.connectedComponents(fdog.astype(np.uint8), connectivity=8)
+    touching = np.isin(labels, np.unique(labels[(hull > 0) & fdog])) & fdog
+    off = fdog & ~touching
+    assert off.any() and touching.any()
+    assert (skeletonize(off) == off).all()                   # one pixel wide
+    wide = cv2.distanceTransform(np.pad(touching, 1).astype(np.uint8), cv2.DIST_L2, 5) >= 2
+    assert wide.any()                                        # the face keeps its weight
+
+
+def test_a_tight_budget_keeps_the_face_lines_first(astronaut):
+    box = face.detect(astronaut)[0]
+    tight = portrait.make(astronaut, box, portrait.config_for(line_budget_s=12.0))
+    hull = np.zeros(tight.line_art.shape, np.uint8)
+    cv2.fillConvexPoly(hull, np.round(cv2.convexHull(tight.points.astype(np.float32))).astype(
+        np.int32).reshape(-1, 2), 1)
+    fdog = tight.layers['fdog']
+    count, labels = cv2.connectedComponents(fdog.astype(np.uint8), connectivity=8)
+    on_face = np.unique(labels[(hull > 0) & fdog])
+    on_face = on_face[on_face > 0]
+    # most of what a tight budget keeps is on the face
+    assert len(on_face) >= 0.7 * (count - 1) and count > 1

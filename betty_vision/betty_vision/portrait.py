@@ -52,6 +52,7 @@ from betty_vision import fdog
 from betty_vision import landmarks as lm
 
 STYLES = ('lines', 'sketch', 'dots')
+GRABCUT_SEED = 0x5EED
 DETAILS = ('low', 'medium', 'high')
 
 
@@ -253,6 +254,9 @@ def subject_mask(photo_bgr: np.ndarray, points: np.ndarray, frame: tuple, size: 
     mask[face_core] = cv2.GC_FGD
     bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
     try:
+        # GrabCut seeds its colour models with k-means from OpenCV's global random number
+        # generator: seeded here, the same photo always gives the same portrait
+        cv2.setRNGSeed(GRABCUT_SEED)
         cv2.grabCut(small, mask, None, bgd, fgd, config.grabcut_iterations,
                     cv2.GC_INIT_WITH_MASK)
         fg = (mask == cv2.GC_FGD) | (mask == cv2.GC_PR_FGD)

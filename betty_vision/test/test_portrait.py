@@ -214,3 +214,14 @@ def test_a_tight_budget_keeps_the_face_lines_first(astronaut):
     on_face = on_face[on_face > 0]
     # most of what a tight budget keeps is on the face
     assert len(on_face) >= 0.7 * (count - 1) and count > 1
+
+
+def test_the_same_photo_gives_the_same_portrait(astronaut):
+    """GrabCut draws from OpenCV's global random number generator; whatever used it before
+    (here: noise drawn with cv2.randu), the portrait is the same."""
+    box = face.detect(astronaut)[0]
+    first = portrait.make(astronaut, box)
+    cv2.randu(np.zeros((64, 64), np.uint8), 0, 255)
+    second = portrait.make(astronaut, box)
+    assert (first.subject == second.subject).all()
+    assert (first.line_art == second.line_art).all()

@@ -202,7 +202,7 @@ def _head_shapes(points: np.ndarray, size: int) -> dict:
     # above the brows: the forehead and the hairline, skin or hair but the sitter's for sure
     bx0, bx1 = points[17, 0], points[26, 0]
     crown = np.array([[bx0, brow_y - 0.1 * w], [bx1, brow_y - 0.1 * w],
-                      [bx1 - 0.1 * w, brow_y - 0.42 * w], [bx0 + 0.1 * w, brow_y - 0.42 * w]])
+                      [bx1 - 0.15 * w, brow_y - 0.55 * w], [bx0 + 0.15 * w, brow_y - 0.55 * w]])
     return {'hull': hull, 'head': head, 'neck': neck, 'shoulders': shoulders, 'chest': chest,
             'crown': crown, 'w': w}
 

@@ -71,6 +71,7 @@ class PortraitConfig:
     fdog_sigma_m_px: float = 3.0
     min_line_px: int = 14            # FDoG pieces with fewer pixels are dropped
     iris_frac: float = 0.21          # iris radius / eye width
+    pupil_frac: float = 0.45         # pupil radius / iris radius
     hatch_levels: tuple = (0.62, 0.38)   # hatch where grey < level x skin median grey
     hatch_spacing_px: float = 4.0
     hatch_min_px: float = 4.0        # shorter hatch lines are dropped [px]
@@ -395,9 +396,9 @@ def feature_layer(gray: np.ndarray, points: np.ndarray, fdog_lines: np.ndarray,
         ring = np.zeros((size, size), np.uint8)
         cv2.circle(ring, tuple(int(v) for v in np.round(centre)), int(round(radius)), 255, 1)
         canvas |= ring & (eye * 255)
-        # the pupil: a small ring the pen's width all but fills
+        # the pupil: a dark disc (the planner fills it, `planner.bands`)
         cv2.circle(canvas, tuple(int(v) for v in np.round(centre)),
-                   max(1, int(round(0.4 * radius))), 255, 1)
+                   max(1, int(round(config.pupil_frac * radius))), 255, -1)
     if 'lips' in want:
         _poly(canvas, catmull_rom(points[lm.LIPS_OUTER], closed=True), closed=True)
         inner = points[lm.LIPS_INNER]

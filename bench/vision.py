@@ -21,7 +21,18 @@ same for detection alone, and per frame the boxes, whether the largest box is th
 and false detections. "Same detections" = on every frame, our boxes are exactly the paper
 boxes (minNeighbors 3) that are true faces (IoU >= 0.5): ours finds every true face the
 paper finds and nothing else.
-Target (issue 4): median <= 15 ms with the same detections. Prints a table, writes JSON.
+Target (issue 4): median <= 15 ms with the same detections.
+
+Recall and false positives (issue 18): both detectors on every image of the evaluation set
+bench/detector_set (face crops and non-face images from public data, see its README), per
+split ('tune', 'held_out'). A face counts as found when a box has its centre inside the true
+face box and a width of 0.6 to 2.5 times it (the detectors frame faces differently); every
+box on a non-face image is a false positive. Target: ours finds every face that the paper's
+configuration finds, with no more false positives, and detects >= 8x faster on the frames.
+For reference, the same on scikit-image's `lfw_subset` (100 LFW faces, 100 non-faces, 25 px;
+upscaled to 160 px with a 16 px replicated border; its licence is unstated, so it is read
+from the installed package and not kept here).
+Prints tables, writes JSON.
 """
 from __future__ import annotations
 
@@ -45,6 +56,8 @@ from betty_vision import face
 REPO = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = REPO / 'bench' / 'results' / 'vision.json'
 TARGET_MEDIAN_S = 0.015
+TARGET_DETECT_SPEEDUP = 8.0
+DETECTOR_SET = REPO / 'bench' / 'detector_set'
 W, H = 640, 480
 
 
@@ -121,6 +134,70 @@ def match(boxes, truth, min_iou=0.5):
     found = [any(face.iou(b, t) >= min_iou for b in boxes) for t in truth]
     false = [b for b in boxes if all(face.iou(b, t) < min_iou for t in truth)]
     return found, false
+
+
+def face_found(box, truth) -> bool:
+    """A box finds the true face: centre inside it, width 0.6 to 2.5 times its width."""
+    cx, cy = box[0] + box[2] / 2, box[1] + box[3] / 2
+    return (truth[0] <= cx <= truth[0] + truth[2] and truth[1] <= cy <= truth[1] + truth[3]
+            and 0.6 * truth[2] <= box[2] <= 2.5 * truth[2])
+
+
+def detector_set_images():
+    """-> [(name, grey image, true face box or None, split)] of bench/detector_set."""
+    manifest = json.loads((DETECTOR_SET / 'set.json').read_text())
+    return [(e['file'], cv2.imread(str(DETECTOR_SET / e['file']), cv2.IMREAD_GRAYSCALE),
+             e.get('face_box'), e['split']) for e in manifest['files']]
+
+
+def lfw_images():
+    """-> [(name, grey image, face box or None, 'reference')] from skimage's lfw_subset."""
+    out = []
+    for i, crop in enumerate(skimage.data.lfw_subset()):
+        big = cv2.resize((crop * 255).astype(np.uint8), (160, 160), interpolation=cv2.INTER_CUBIC)
+        big = cv2.copyMakeBorder(big, 16, 16, 16, 16, cv2.BORDER_REPLICATE)
+        truth = [16, 16, 160, 160] if i < 100 else None
+        out.append((f'lfw_subset[{i}]', big, truth, 'reference'))
+    return out
+
+
+def recall_and_false(images):
+    """Both detectors on `images` -> per split: faces, found, missed, false positives."""
+    per = {}
+    for name, gray, truth, split in images:
+        row = per.setdefault(split, {'faces': 0, 'non_faces': 0, 'paper_found': 0,
+                                     'ours_found': 0, 'paper_false': 0, 'ours_false': 0,
+                                     'found_by_paper_missed_by_ours': [],
+                                     'false_paper': [], 'false_ours': []})
+        boxes = {'paper': face.detect_paper(gray), 'ours': face.detect(gray)}
+        if truth is None:
+            row['non_faces'] += 1
+            for who, b in boxes.items():
+                row[f'{who}_false'] += len(b)
+                if b:
+                    row[f'false_{who}'].append(name)
+            continue
+        row['faces'] += 1
+        hit = {who: any(face_found(x, truth) for x in b) for who, b in boxes.items()}
+        row['paper_found'] += hit['paper']
+        row['ours_found'] += hit['ours']
+        if hit['paper'] and not hit['ours']:
+            row['found_by_paper_missed_by_ours'].append(name)
+    return per
+
+
+def print_recall(title, per):
+    print(f'\n{title}')
+    print(f'{"split":10s} {"faces":>6s} {"paper found":>12s} {"ours found":>11s} '
+          f'{"paper-only":>11s} {"non-faces":>10s} {"paper false":>12s} {"ours false":>11s}')
+    for split, r in per.items():
+        print(f'{split:10s} {r["faces"]:6d} {r["paper_found"]:12d} {r["ours_found"]:11d} '
+              f'{len(r["found_by_paper_missed_by_ours"]):11d} {r["non_faces"]:10d} '
+              f'{r["paper_false"]:12d} {r["ours_false"]:11d}')
+        if r['found_by_paper_missed_by_ours']:
+            print(f'  found by the paper only: {", ".join(r["found_by_paper_missed_by_ours"])}')
+        if r['false_ours']:
+            print(f'  ours false on: {", ".join(r["false_ours"])}')
 
 
 def main():
@@ -211,12 +288,26 @@ def main():
     for key, name in names.items():
         print(f'{name:40s} {summary[key]["median_s"] * 1e3:10.1f} '
               f'{summary[key]["p90_s"] * 1e3:8.1f}')
+    detect_speedup = summary['paper3_detect']['median_s'] / summary['ours_detect']['median_s']
+    on_set = recall_and_false(detector_set_images())
+    print_recall('evaluation set bench/detector_set (faces found, false positives on non-faces)',
+                 on_set)
+    on_lfw = recall_and_false(lfw_images())
+    print_recall('reference: skimage lfw_subset', on_lfw)
+    recall_met = (all(not r['found_by_paper_missed_by_ours'] and r['ours_false'] <= r['paper_false']
+                      for r in on_set.values()) and detect_speedup >= TARGET_DETECT_SPEEDUP)
+    print(f'\nissue 18 target (every paper face of the set found, no more false positives, '
+          f'detection >= {TARGET_DETECT_SPEEDUP:.0f}x faster): detect speed-up '
+          f'{detect_speedup:.1f}x: {"MET" if recall_met else "NOT MET"}')
     print(f'\nspeed-up (median, detect + edges): {speedup:.1f}x; same detections on every '
           f'frame: {all_same}; target median <= {TARGET_MEDIAN_S * 1e3:.0f} ms with the same '
           f'detections: {"MET" if target_met else "NOT MET"}')
 
     out = {'bench': 'vision', 'target_median_s': TARGET_MEDIAN_S, 'target_met': target_met,
            'same_detections_all_frames': all_same, 'speedup_median': speedup,
+           'detect_speedup_median': detect_speedup,
+           'target_detect_speedup': TARGET_DETECT_SPEEDUP, 'recall_target_met': recall_met,
+           'detector_set': on_set, 'lfw_subset_reference': on_lfw,
            'times': summary, 'frames': rows, 'repeats': args.repeats,
            'detector_config': face.DEFAULT_CONFIG.__dict__,
            'edge_config': edges.DEFAULT_CONFIG.__dict__,

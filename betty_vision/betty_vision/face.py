@@ -4,15 +4,19 @@ The paper runs `haarcascade_frontalface_default.xml` with CV_HAAR_DO_CANNY_PRUNI
 full frame. `detect_paper()` does exactly that (scaleFactor 1.1, minNeighbors 3, full
 resolution); it is the reference, and costs about 170 ms for a 640x480 frame on one core.
 
-`detect()` (the default) finds the same faces about ten times faster with the same cascade,
-in two passes:
-1. coarse: the frame is downscaled so that the smallest face of interest (`min_face_px`)
-   fills the cascade's 24 px window, then scanned with a coarse pyramid
-   (`coarse_scale_factor`) and a permissive `coarse_min_neighbors` (recall first);
-2. verify: each candidate is re-detected in a small region around it, at a resolution where
-   the face spans `refine_face_px`, over a narrow scale range (`refine_span`) with the
-   paper's scaleFactor 1.1 and `min_neighbors` 3. Candidates that the cascade does not
-   confirm are dropped; confirmed boxes are mapped back to full-resolution pixels.
+`detect()` (the default) finds the faces of the paper's configuration about ten times faster,
+with the same cascade, in two steps:
+1. scan: the frame is downscaled (area averaging) so that the smallest face of interest
+   (`min_face_px`) fills the cascade's 24 px window, then scanned with the paper's pyramid
+   step (scaleFactor 1.1). That skips the paper's pyramid levels for faces smaller than
+   `min_face_px`, which cost most of its time (they are its largest images). The scan of a
+   downscaled frame puts fewer windows on a face than the paper's scan (OpenCV steps 2 px
+   on levels below a factor of 2, 1 px above), so a face collects fewer neighbours: the scan
+   keeps every box with one (`min_neighbors` 1, recall first) and leaves precision to
+2. verify: a second, independent detector, dlib's HOG frontal-face detector, looks at each
+   box (grown by `verify_pad`, resampled so that the face spans `verify_face_px`) with the
+   lenient score threshold `verify_threshold`. Boxes it sees no face in are dropped: the
+   Haar cascade fires on regular textures (knitwear, foliage, cells) that HOG does not.
 Faces smaller than `min_face_px` are out of scope by design (a sitter in front of the
 robot's camera fills far more than 1/6 of the frame height).
 
@@ -32,36 +36,34 @@ CASCADE_WINDOW_PX = 24           # the cascade's training window (24 x 24)
 PAPER_SCALE_FACTOR = 1.1
 PAPER_MIN_NEIGHBORS = 3
 DEFAULT_MARGIN = 0.35            # crop margin, fraction of the face box on each side
+HOG_WINDOW_PX = 80               # dlib's frontal HOG detector's window (80 x 80)
 
 
 @dataclasses.dataclass(frozen=True)
 class DetectorConfig:
-    """Tuning of the fast two-pass detector (see the module docstring)."""
+    """Tuning of the fast detector (see the module docstring)."""
     min_face_px: float = 80.0          # smallest face found, full-resolution pixels
-    coarse_scale_factor: float = 1.25
-    coarse_min_neighbors: int = 1
-    refine_face_px: float = 40.0       # face size at which candidates are verified
-    refine_scale_factor: float = PAPER_SCALE_FACTOR
-    min_neighbors: int = PAPER_MIN_NEIGHBORS
-    refine_pad: float = 0.4            # verify region: candidate grown by this x w each side
-    refine_span: float = 1.35          # verify sizes within [w / span, w * span]
+    scale_factor: float = PAPER_SCALE_FACTOR
+    min_neighbors: int = 1             # the scan's; the paper's 3 loses faces here (above)
+    verify: bool = True                # drop boxes in which dlib's HOG detector sees no face
+    verify_face_px: float = 80.0       # face size at which HOG looks (its window is 80 px)
+    verify_pad: float = 0.3            # HOG's region: the box grown by this x w each side
+    verify_threshold: float = -1.0     # HOG score threshold (dlib's own default is 0)
 
     def __post_init__(self):
         if not self.min_face_px >= CASCADE_WINDOW_PX:
             raise ValueError(f'min_face_px must be >= {CASCADE_WINDOW_PX}, '
                              f'got {self.min_face_px!r}')
-        for name in ('coarse_scale_factor', 'refine_scale_factor', 'refine_span'):
-            if not getattr(self, name) > 1.0:
-                raise ValueError(f'{name} must be > 1, got {getattr(self, name)!r}')
-        if not self.refine_face_px >= CASCADE_WINDOW_PX:
-            raise ValueError(f'refine_face_px must be >= {CASCADE_WINDOW_PX}, '
-                             f'got {self.refine_face_px!r}')
-        for name in ('coarse_min_neighbors', 'min_neighbors'):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise ValueError(f'{name} must be an integer >= 0, got {value!r}')
-        if not self.refine_pad >= 0:
-            raise ValueError(f'refine_pad must be >= 0, got {self.refine_pad!r}')
+        if not self.scale_factor > 1.0:
+            raise ValueError(f'scale_factor must be > 1, got {self.scale_factor!r}')
+        value = self.min_neighbors
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise ValueError(f'min_neighbors must be an integer >= 0, got {value!r}')
+        if not self.verify_face_px >= HOG_WINDOW_PX:
+            raise ValueError(f'verify_face_px must be >= {HOG_WINDOW_PX}, '
+                             f'got {self.verify_face_px!r}')
+        if not self.verify_pad >= 0:
+            raise ValueError(f'verify_pad must be >= 0, got {self.verify_pad!r}')
 
 
 DEFAULT_CONFIG = DetectorConfig()
@@ -75,6 +77,13 @@ def cascade() -> cv2.CascadeClassifier:
     if classifier.empty():
         raise RuntimeError(f'cannot load the Haar cascade {path}')
     return classifier
+
+
+@functools.lru_cache(maxsize=1)
+def hog_detector():
+    """dlib's HOG frontal-face detector (built into dlib, no model file; made once)."""
+    import dlib
+    return dlib.get_frontal_face_detector()
 
 
 def to_gray(image: np.ndarray) -> np.ndarray:
@@ -122,53 +131,51 @@ def detect(image: np.ndarray, config: DetectorConfig = DEFAULT_CONFIG) -> list:
     """Faces in a uint8 image (grey, BGR or BGRA) -> [(x, y, w, h), ...], largest first."""
     gray = to_gray(image)
     height, width = gray.shape
-    classifier = cascade()
     down = max(1.0, config.min_face_px / CASCADE_WINDOW_PX)
     small_size = (max(1, int(round(width / down))), max(1, int(round(height / down))))
     if min(small_size) < CASCADE_WINDOW_PX:
         return []
     small = cv2.resize(gray, small_size, interpolation=cv2.INTER_AREA) if down > 1 else gray
     sx, sy = width / small_size[0], height / small_size[1]
-    candidates = classifier.detectMultiScale(
-        small, scaleFactor=config.coarse_scale_factor, minNeighbors=config.coarse_min_neighbors,
+    found, neighbours = cascade().detectMultiScale2(
+        small, scaleFactor=config.scale_factor, minNeighbors=config.min_neighbors,
         flags=cv2.CASCADE_DO_CANNY_PRUNING,
         minSize=(CASCADE_WINDOW_PX, CASCADE_WINDOW_PX))
-    confirmed = []
-    for (cx, cy, cw, _) in _boxes(candidates):
-        x, y, w = cx * sx, cy * sy, cw * 0.5 * (sx + sy)
-        box = _verify(gray, classifier, x, y, w, config)
-        if box is not None:
-            confirmed.append(box)
-    # candidates of one face confirm the same face: keep the largest of overlapping boxes
+    boxes = [((int(round(x * sx)), int(round(y * sy)), int(round(w * sx)), int(round(h * sy))),
+              int(n)) for (x, y, w, h), n in zip(_boxes(found), np.ravel(neighbours))]
+    if config.verify:
+        boxes = [(box, n) for box, n in boxes if hog_sees_a_face(gray, box, config)]
+    # weak boxes of the scan can overlap a face's own box (a looser frame around it): of
+    # overlapping boxes keep the one with the most neighbours, the cascade's best frame
     result = []
-    for box in _largest_first(confirmed):
-        if all(iou(box, kept) < 0.3 for kept in result):
+    for box, _ in sorted(boxes, key=lambda bn: (-bn[1], -bn[0][2])):
+        if all(iou(box, kept) < 0.3 and not _inside(box, kept) and not _inside(kept, box)
+               for kept in result):
             result.append(box)
-    return result
+    return _largest_first(result)
 
 
-def _verify(gray, classifier, x, y, w, config):
+def _inside(a, b) -> bool:
+    """Whether box a lies inside box b."""
+    return (a[0] >= b[0] and a[1] >= b[1]
+            and a[0] + a[2] <= b[0] + b[2] and a[1] + a[3] <= b[1] + b[3])
+
+
+def hog_sees_a_face(gray: np.ndarray, box, config: DetectorConfig = DEFAULT_CONFIG) -> bool:
+    """Whether dlib's HOG detector finds a face around `box` (x, y, w, h) of a grey image."""
     height, width = gray.shape
-    pad = config.refine_pad * w
-    x0, y0 = int(max(0, x - pad)), int(max(0, y - pad))
-    x1, y1 = int(min(width, x + w + pad)), int(min(height, y + w + pad))
-    k = max(1.0, w / config.refine_face_px)
-    roi = gray[y0:y1, x0:x1]
-    if k > 1.0:
-        size = (max(1, int(round((x1 - x0) / k))), max(1, int(round((y1 - y0) / k))))
-        roi = cv2.resize(roi, size, interpolation=cv2.INTER_AREA)
-    lo = max(CASCADE_WINDOW_PX, int(w / k / config.refine_span))
-    hi = int(w / k * config.refine_span) + 1
-    if min(roi.shape) < lo:
-        return None
-    found = classifier.detectMultiScale(
-        roi, scaleFactor=config.refine_scale_factor, minNeighbors=config.min_neighbors,
-        flags=cv2.CASCADE_DO_CANNY_PRUNING, minSize=(lo, lo), maxSize=(hi, hi))
-    if len(found) == 0:
-        return None
-    bx, by, bw, bh = max(_boxes(found), key=lambda b: b[2])
-    return (int(round(bx * k + x0)), int(round(by * k + y0)),
-            int(round(bw * k)), int(round(bh * k)))
+    x, y, w, h = box
+    pad_x, pad_y = config.verify_pad * w, config.verify_pad * h
+    x0, y0 = int(max(0, x - pad_x)), int(max(0, y - pad_y))
+    x1, y1 = int(min(width, x + w + pad_x)), int(min(height, y + h + pad_y))
+    k = config.verify_face_px / max(w, 1)
+    size = (max(1, int(round((x1 - x0) * k))), max(1, int(round((y1 - y0) * k))))
+    if min(size) < HOG_WINDOW_PX:
+        return False
+    roi = cv2.resize(gray[y0:y1, x0:x1], size,
+                     interpolation=cv2.INTER_AREA if k < 1 else cv2.INTER_LINEAR)
+    rects, _, _ = hog_detector().run(roi, 0, config.verify_threshold)
+    return len(rects) > 0
 
 
 def largest(boxes):

@@ -1,9 +1,64 @@
 """face: the paper's cascade on real photos, the fast detector against it, crops."""
+import json
+import pathlib
+
 import cv2
 import numpy as np
 import pytest
 
 from betty_vision import face
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+DETECTOR_SET = REPO / 'bench' / 'detector_set'
+PORTRAITS = REPO / 'bench' / 'portraits'
+
+
+@pytest.fixture(scope='module')
+def set_sample():
+    """Every 8th image of the evaluation set (bench/detector_set), both splits:
+    -> [(file, grey image, true face box or None)]."""
+    files = json.loads((DETECTOR_SET / 'set.json').read_text())['files']
+    return [(e['file'], cv2.imread(str(DETECTOR_SET / e['file']), cv2.IMREAD_GRAYSCALE),
+             e.get('face_box')) for e in files[::8]]
+
+
+def on_face(box, truth):
+    cx, cy = box[0] + box[2] / 2, box[1] + box[3] / 2
+    return truth[0] <= cx <= truth[0] + truth[2] and truth[1] <= cy <= truth[1] + truth[3]
+
+
+def test_every_face_the_paper_finds_in_a_set_sample_is_found(set_sample):
+    faces = [(name, g, t) for name, g, t in set_sample if t is not None]
+    assert len(faces) >= 12
+    paper_found = 0
+    for name, gray, truth in faces:
+        if any(on_face(b, truth) for b in face.detect_paper(gray)):
+            paper_found += 1
+            assert any(on_face(b, truth) for b in face.detect(gray)), name
+    assert paper_found >= len(faces) * 3 // 4      # the sample does test something
+
+
+def test_no_face_on_the_non_faces_of_a_set_sample(set_sample):
+    non_faces = [(name, g) for name, g, t in set_sample if t is None]
+    assert len(non_faces) >= 12
+    for name, gray in non_faces:
+        assert face.detect(gray) == [], name
+
+
+def test_hog_verification_drops_the_boxes_on_a_knitted_sweater():
+    """guillaume_paumier.jpg: the scan alone fires all over the sweater; HOG keeps the face."""
+    photo = cv2.imread(str(PORTRAITS / 'guillaume_paumier.jpg'), cv2.IMREAD_GRAYSCALE)
+    unverified = face.detect(photo, face.DetectorConfig(verify=False))
+    verified = face.detect(photo)
+    head = verified[0]
+    assert head[2] > 600 and head[1] + head[3] < 2000   # the head (about 1000 px), on top
+    assert head == unverified[0]            # verification drops boxes, it does not move them
+    sweater = [b for b in unverified if b[1] > head[1] + head[3]]
+    assert len(sweater) >= 8
+    kept = [b for b in sweater if b in verified]
+    assert len(kept) <= len(sweater) // 4
+    assert all(not face.hog_sees_a_face(photo, b) for b in sweater if b not in kept)
+    assert face.hog_sees_a_face(photo, head)
 
 
 def test_cascade_is_the_papers():
@@ -83,8 +138,14 @@ def test_bad_arguments_are_named():
         face.detect(np.zeros((50, 50), np.float32))
     with pytest.raises(ValueError, match='min_face_px'):
         face.DetectorConfig(min_face_px=10)
-    with pytest.raises(ValueError, match='coarse_scale_factor'):
-        face.DetectorConfig(coarse_scale_factor=1.0)
+    with pytest.raises(ValueError, match='scale_factor'):
+        face.DetectorConfig(scale_factor=1.0)
+    with pytest.raises(ValueError, match='min_neighbors'):
+        face.DetectorConfig(min_neighbors=-1)
+    with pytest.raises(ValueError, match='verify_face_px'):
+        face.DetectorConfig(verify_face_px=40)
+    with pytest.raises(ValueError, match='verify_pad'):
+        face.DetectorConfig(verify_pad=-0.1)
 
 
 def test_tiny_image_has_no_face():

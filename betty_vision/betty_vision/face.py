@@ -4,8 +4,8 @@ The paper runs `haarcascade_frontalface_default.xml` with CV_HAAR_DO_CANNY_PRUNI
 full frame. `detect_paper()` does exactly that (scaleFactor 1.1, minNeighbors 3, full
 resolution); it is the reference, and costs about 170 ms for a 640x480 frame on one core.
 
-`detect()` (the default) finds the faces of the paper's configuration about ten times faster,
-with the same cascade, in two steps:
+`detect()` (the default) finds nearly every face that the paper's configuration finds, with
+fewer false ones, eight or more times faster (`bench/vision.py`), in two steps:
 1. scan: the frame is downscaled (area averaging) so that the smallest face of interest
    (`min_face_px`) fills the cascade's 24 px window, then scanned with the paper's pyramid
    step (scaleFactor 1.1). That skips the paper's pyramid levels for faces smaller than

@@ -6,7 +6,8 @@
 One core (cv2.setNumThreads(1), the process pinned to one CPU). Photos: bench/portraits
 (people.json), the two bundled ones (betty_vision/data) and, if ../shared/faces exists,
 einstein, tongue (also Einstein), takeo and breakingbad (two faces: the largest is used).
-Per photo (largest face of `face.detect`; none: a "no face found" row) and pipeline (the
+Per photo (largest face of `face.detect_photo`, as face_edge_node looks at a photo; none:
+a "no face found" row) and pipeline (the
 portrait pipeline per style, and the anchor "canny": `edges.face_edges` + strokes plan):
   * photo_to_path_s: photo array to the plan's strokes (median of --repeats);
   * strokes, pen-down / pen-up mm, robot time (betty_kinematics.trajectory), the share of
@@ -121,7 +122,7 @@ def dlib_confirms(photo, box) -> bool:
 def run_photo(path, person, faces, args, model):
     """-> (row, descriptors {pipeline: drawing descriptor, 'photo': ...}, picture panels)."""
     photo = read(path)
-    boxes = face.detect(photo)
+    boxes = face.detect_photo(photo)
     row = {'file': path.name, 'person': person, 'faces': faces, 'size_px': photo.shape[1::-1],
            'boxes': boxes, 'status': 'ok' if boxes else 'no face found', 'pipelines': {}}
     if boxes and not dlib_confirms(photo, boxes[0]):

@@ -67,6 +67,7 @@ class DetectorConfig:
 
 
 DEFAULT_CONFIG = DetectorConfig()
+PHOTO_MIN_FACE_PX = 48.0        # a still photo: the second look goes down to faces this small
 
 
 @functools.lru_cache(maxsize=1)
@@ -153,6 +154,17 @@ def detect(image: np.ndarray, config: DetectorConfig = DEFAULT_CONFIG) -> list:
                for kept in result):
             result.append(box)
     return _largest_first(result)
+
+
+def detect_photo(image: np.ndarray, config: DetectorConfig = DEFAULT_CONFIG,
+                 small_face_px: float = PHOTO_MIN_FACE_PX) -> list:
+    """Faces in a still photo -> boxes, largest first: `detect`, and if it finds none, a
+    second look down to faces of `small_face_px` (a portrait photo is looked at once, so
+    the smaller scan's ~3x cost buys the face of a sitter further from the camera)."""
+    boxes = detect(image, config)
+    if boxes or not small_face_px < config.min_face_px:
+        return boxes
+    return detect(image, dataclasses.replace(config, min_face_px=float(small_face_px)))
 
 
 def _inside(a, b) -> bool:

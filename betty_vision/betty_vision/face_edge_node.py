@@ -174,11 +174,15 @@ class FaceEdgeNode(Node):
             self._report(diagnostics.ERROR, text, {'topic': topic})
             return None
 
-    def _detect(self, gray, topic):
-        """-> boxes, or None (reported) if OpenCV cannot process this image."""
+    def _detect(self, gray, topic, photo=False):
+        """-> boxes, or None (reported) if OpenCV cannot process this image. A `photo` (the
+        one image of /betty/face_image) gets a second look for a smaller face."""
         try:
             if self.settings.detector == 'paper':
                 return face.detect_paper(gray)
+            if photo:
+                return face.detect_photo(gray, self.settings.detector_config,
+                                         self.settings.photo_min_face_px)
             return face.detect(gray, self.settings.detector_config)
         except (ValueError, cv2.error) as exc:
             self.counts['rejected'] += 1
@@ -210,7 +214,7 @@ class FaceEdgeNode(Node):
         gray = self._decode(msg, '/betty/face_image')
         if gray is None:
             return
-        boxes = self._detect(gray, '/betty/face_image')
+        boxes = self._detect(gray, '/betty/face_image', photo=True)
         if boxes is None:
             return
         if not boxes:

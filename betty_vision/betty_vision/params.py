@@ -20,6 +20,7 @@ FACE_EDGE_DEFAULTS = {
     'detection_interval_s': 1.0,            # stream gate: least time between checks [s]
     'detector': 'fast',                     # 'fast' (two-pass) or 'paper' (full resolution)
     'min_face_px': face.DEFAULT_CONFIG.min_face_px,
+    'photo_min_face_px': face.PHOTO_MIN_FACE_PX,   # /betty/face_image: second look [px]
     'style': 'lines',                       # 'lines', 'sketch' (+ hatching), 'dots' (lines)
     'detail': 'medium',                     # 'low', 'medium', 'high'
     'line_method': 'fdog',                  # 'fdog' (the portrait pipeline) or 'canny' (paper)
@@ -64,6 +65,7 @@ class FaceEdgeSettings:
     queue_depth: int = 4
     drawing_quiet_timeout_s: float = 60.0
     rearm_after_drawing: bool = False
+    photo_min_face_px: float = face.PHOTO_MIN_FACE_PX
 
 
 def _merged(values: dict, defaults: dict) -> dict:
@@ -93,6 +95,7 @@ def face_edge_configs(values: dict) -> FaceEdgeSettings:
         high_threshold=float(p['canny_high']) if manual else None,
         auto_sigma=float(p['auto_sigma']), min_component_px=p['min_component_px'])
     detector_config = face.DetectorConfig(min_face_px=float(p['min_face_px']))
+    face.DetectorConfig(min_face_px=float(p['photo_min_face_px']))      # the same bounds
     if p['line_method'] not in ('fdog', 'canny'):
         raise ValueError(f"line_method must be 'fdog' or 'canny', got {p['line_method']!r}")
     portrait_config = portrait.config_for(p['style'], p['detail'])
@@ -106,7 +109,7 @@ def face_edge_configs(values: dict) -> FaceEdgeSettings:
                             p['consecutive_detections'], float(p['detection_interval_s']),
                             p['line_method'], portrait_config, p['face_index'], guard.mode,
                             guard.queue_depth, guard.quiet_timeout_s,
-                            bool(p['rearm_after_drawing']))
+                            bool(p['rearm_after_drawing']), float(p['photo_min_face_px']))
 
 
 def planner_config(values: dict) -> planner.PlannerConfig:

@@ -118,6 +118,25 @@ def test_small_faces_below_min_face_px_are_out_of_scope(astronaut, make_frame):
     assert face.detect(frame, face.DetectorConfig(min_face_px=box[2] * 1.6)) == []
 
 
+def test_a_photo_gets_a_second_look_for_a_smaller_face(astronaut):
+    """A sitter further from the camera: the face shrunk to ~60 px, below min_face_px 80.
+    detect() leaves it out of scope; detect_photo() finds it in its second look, and a
+    photo in which the first look finds a face gets the same boxes as from detect()."""
+    box = face.detect(astronaut)[0]
+    k = 60.0 / box[2]
+    small = cv2.resize(astronaut, None, fx=k, fy=k, interpolation=cv2.INTER_AREA)
+    canvas = np.full((480, 640, 3), 200, np.uint8)
+    canvas[100:100 + small.shape[0], 200:200 + small.shape[1]] = small
+    assert face.detect(canvas) == []
+    found = face.detect_photo(canvas)
+    assert len(found) == 1
+    x, y, w, h = found[0]
+    cx, cy = 200 + (box[0] + box[2] / 2) * k, 100 + (box[1] + box[3] / 2) * k
+    assert abs(x + w / 2 - cx) < 0.3 * w and abs(y + h / 2 - cy) < 0.3 * h
+    assert face.detect_photo(astronaut) == face.detect(astronaut)
+    assert face.detect_photo(canvas, small_face_px=80.0) == []   # no second look
+
+
 def test_largest_of_nothing_is_none():
     assert face.largest([]) is None
 

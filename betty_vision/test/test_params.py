@@ -24,7 +24,8 @@ def test_manual_canny_and_dots():
     ({'margin': -1.0}, 'margin'), ({'consecutive_detections': 0}, 'consecutive'),
     ({'detection_interval_s': -0.5}, 'detection_interval_s'),
     ({'canny_mode': 'manual', 'canny_low': 90.0, 'canny_high': 10.0}, 'thresholds'),
-    ({'min_face_px': 5.0}, 'min_face_px'), ({'colour': 1}, 'unknown')])
+    ({'min_face_px': 5.0}, 'min_face_px'), ({'photo_min_face_px': 5.0}, 'min_face_px'),
+    ({'colour': 1}, 'unknown')])
 def test_bad_face_edge_values(values, word):
     with pytest.raises(ValueError, match=word):
         params.face_edge_configs(values)

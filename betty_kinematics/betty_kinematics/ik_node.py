@@ -27,6 +27,7 @@ from trajectory_msgs.msg import JointTrajectory
 from betty_description import default
 from betty_kinematics import safety
 from betty_kinematics import trajectory
+from betty_ros import cdr
 from betty_ros import diagnostics
 from betty_ros import messages
 from betty_ros import node_main
@@ -137,35 +138,40 @@ class IkNode(Node):
                          f'{count} poses, more than max_poses {limit}: split the drawing or '
                          'raise max_poses')
             return
-        try:
-            msg = deserialize_message(raw, Path)
-        except Exception as exc:        # noqa: BLE001 - any bad bytes: an ERROR, not a crash
-            self._reject(-1, (math.nan,) * 3, 'MALFORMED', f'not a nav_msgs/Path: {exc}')
-            return
-        self._on_path(msg)
+        # the poses straight from the bytes (rclpy would make ~10 Python objects of each);
+        # bytes that reader does not follow go to rclpy, which names the fault
+        decoded = cdr.path_from_cdr(raw)
+        if decoded is None:
+            try:
+                msg = deserialize_message(raw, Path)
+            except Exception as exc:    # noqa: BLE001 - any bad bytes: an ERROR, not a crash
+                self._reject(-1, (math.nan,) * 3, 'MALFORMED', f'not a nav_msgs/Path: {exc}')
+                return
+            decoded = ((msg.header.stamp.sec, msg.header.stamp.nanosec), msg.header.frame_id,
+                       np.array([[ps.pose.position.x, ps.pose.position.y, ps.pose.position.z]
+                                 for ps in msg.poses], dtype=float).reshape(-1, 3))
+        self._on_path(*decoded)
 
-    def _on_path(self, msg: Path):
-        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-        key = (stamp, msg.header.frame_id, len(msg.poses))
-        if stamp != (0, 0) and key == self._last_path_key:
+    def _on_path(self, stamp, frame_id: str, points):
+        """A path's header stamp (sec, nanosec), frame and (N, 3) poses [m]."""
+        key = (tuple(stamp), frame_id, len(points))
+        if tuple(stamp) != (0, 0) and key == self._last_path_key:
             # a copy of the path just planned (a sender that asks again when it saw no
             # trajectory): planning it twice would draw it twice
             self.get_logger().info('path with the stamp of the last one: already planned, '
                                    'ignored')
             return
         self._last_path_key = key
-        if msg.header.frame_id not in ('', 'torso'):
+        if frame_id not in ('', 'torso'):
             self._reject(-1, (math.nan,) * 3, 'WRONG_FRAME',
-                         f"path frame {msg.header.frame_id!r}, expected 'torso'")
+                         f"path frame {frame_id!r}, expected 'torso'")
             return
         limit = self.get_parameter('max_poses').value
-        if len(msg.poses) > limit:
+        if len(points) > limit:
             self._reject(-1, (math.nan,) * 3, 'TOO_MANY_POSES',
-                         f'{len(msg.poses)} poses, more than max_poses {limit}: split the '
+                         f'{len(points)} poses, more than max_poses {limit}: split the '
                          'drawing or raise max_poses')
             return
-        points = np.array([[ps.pose.position.x, ps.pose.position.y, ps.pose.position.z]
-                           for ps in msg.poses], dtype=float).reshape(-1, 3)
         if self._too_long(points):
             return
         refused = safety.off_area(points, self.model)
@@ -229,8 +235,10 @@ class IkNode(Node):
         self.diag_pub.publish(diagnostics.node_array(self, level, STATUS_NAME, HARDWARE_ID,
                                                     message, values))
 
-    def _to_msg(self, traj) -> JointTrajectory:
-        return messages.trajectory_msg(self.joint_names, traj.t_s, traj.q_rad, traj.qd_rad_s)
+    def _to_msg(self, traj) -> bytes:
+        """The serialized JointTrajectory (the message of messages.trajectory_msg, written
+        without a Python object per point)."""
+        return cdr.trajectory_cdr(self.joint_names, traj.t_s, traj.q_rad, traj.qd_rad_s)
 
 
 def main(args=None):

@@ -13,7 +13,6 @@ Thin ROS adapter; the maths lives in planner, drawing_path, svg and metrics.
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -22,6 +21,7 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
 
 from betty_description import default as default_model
+from betty_ros import cdr
 from betty_ros import diagnostics
 from betty_ros import node_main
 from betty_vision import drawing_path
@@ -36,20 +36,11 @@ DIAG_NAME = 'path_planner_node'
 FRAME = 'torso'
 
 
-def path_message(points_m: np.ndarray, stamp, frame_id: str = FRAME) -> Path:
-    """(M, 3) torso points [m] -> nav_msgs/Path with identity orientations."""
-    msg = Path()
-    msg.header.frame_id = frame_id
-    msg.header.stamp = stamp
-    poses = []
-    for x, y, z in points_m.tolist():
-        pose = PoseStamped()
-        pose.header = msg.header
-        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = x, y, z
-        pose.pose.orientation.w = 1.0
-        poses.append(pose)
-    msg.poses = poses
-    return msg
+def path_message(points_m: np.ndarray, stamp, frame_id: str = FRAME) -> bytes:
+    """(M, 3) torso points [m] -> serialized nav_msgs/Path, every pose with the path's
+    header and the identity orientation (written as bytes: rclpy would build ~10 Python
+    objects per pose)."""
+    return cdr.path_cdr(points_m, (stamp.sec, stamp.nanosec), frame_id)
 
 
 class PathPlannerNode(Node):

@@ -45,9 +45,14 @@ def area_grid(n: int = 25, lift_m: float = 0.0, model=None) -> np.ndarray:
 
 def box_distance(points, center, size) -> np.ndarray:
     """(..., 3) points -> (...,) signed distance to an axis-aligned box [m] (< 0 inside)."""
-    d = np.abs(np.asarray(points) - np.asarray(center)) - 0.5 * np.asarray(size)
-    outside = np.linalg.norm(np.maximum(d, 0.0), axis=-1)
-    return outside + np.minimum(d.max(axis=-1), 0.0)
+    p = np.asarray(points, dtype=float)
+    center = np.asarray(center, dtype=float)
+    half = 0.5 * np.asarray(size, dtype=float)
+    # one array per axis: reductions over a last axis of 3 are slow in numpy
+    dx, dy, dz = (np.abs(p[..., i] - center[i]) - half[i] for i in range(3))
+    ox, oy, oz = np.maximum(dx, 0.0), np.maximum(dy, 0.0), np.maximum(dz, 0.0)
+    outside = np.sqrt(ox * ox + oy * oy + oz * oz)
+    return outside + np.minimum(np.maximum(np.maximum(dx, dy), dz), 0.0)
 
 
 def link_segments(q, arm: str = 'right', model=None, pen: bool = False):

@@ -281,33 +281,50 @@ def smooth(points, sigma_mm: float, step_mm: float = 0.2) -> np.ndarray:
 def simplify(points, tolerance_mm: float) -> np.ndarray:
     """Douglas-Peucker: (N, 2) polyline -> (M, 2), M <= N, ends kept, every dropped point
     within tolerance_mm of the simplified polyline."""
-    points = _drop_collinear(np.asarray(points, dtype=float))
-    n = len(points)
-    if tolerance_mm <= 0 or n < 3:
-        return points
-    keep = np.zeros(n, bool)
-    keep[0] = keep[-1] = True
-    stack = [(0, n - 1)]
-    while stack:
-        i, j = stack.pop()
-        if j - i < 2:
-            continue
-        p, q = points[i], points[j]
-        inner = points[i + 1:j]
-        seg = q - p
-        seg_len = float(np.hypot(seg[0], seg[1]))
-        rel = inner - p
-        if seg_len > 1e-12:
-            dist = np.abs(rel[:, 0] * seg[1] - rel[:, 1] * seg[0]) / seg_len
-        else:
-            dist = np.hypot(rel[:, 0], rel[:, 1])
-        k = int(np.argmax(dist))
-        if dist[k] > tolerance_mm:
-            m = i + 1 + k
-            keep[m] = True
-            stack.append((i, m))
-            stack.append((m, j))
-    return points[keep]
+    return simplify_all([points], tolerance_mm)[0]
+
+
+def simplify_all(polylines, tolerance_mm: float) -> list:
+    """`simplify` of every (N_i, 2) polyline, all at once: each round of Douglas-Peucker
+    splits every open span of every polyline with one set of array operations (a span's
+    split depends on that span only, so the result is the one span-by-span recursion gives:
+    the farthest inner point, the first of equals, kept if farther than tolerance_mm)."""
+    lines = [_drop_collinear(np.asarray(p, dtype=float)) for p in polylines]
+    if tolerance_mm <= 0 or not lines:
+        return lines
+    sizes = np.array([len(p) for p in lines])
+    if sizes.max() < 3:
+        return lines
+    pts = np.concatenate(lines)
+    keep = np.zeros(len(pts), bool)
+    first = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    keep[first] = True
+    keep[first + sizes - 1] = True
+    long = sizes >= 3
+    lo, hi = first[long], (first + sizes - 1)[long]          # open spans, both ends kept
+    while lo.size:
+        inner = hi - lo - 1
+        span = np.repeat(np.arange(lo.size), inner)
+        offset = np.arange(span.size) - np.repeat(np.cumsum(inner) - inner, inner)
+        idx = lo[span] + 1 + offset
+        p, seg = pts[lo], pts[hi] - pts[lo]
+        seg_len = np.hypot(seg[:, 0], seg[:, 1])
+        rel = pts[idx] - p[span]
+        line = seg_len[span] > 1e-12
+        cross = np.abs(rel[:, 0] * seg[span, 1] - rel[:, 1] * seg[span, 0])
+        dist = np.where(line, cross / np.where(line, seg_len[span], 1.0),
+                        np.hypot(rel[:, 0], rel[:, 1]))
+        starts = np.cumsum(inner) - inner
+        far = np.maximum.reduceat(dist, starts)
+        at = np.minimum.reduceat(np.where(dist == far[span], idx, len(pts)), starts)
+        split = far > tolerance_mm
+        mid = at[split]
+        keep[mid] = True
+        lo = np.concatenate([lo[split], mid])
+        hi = np.concatenate([mid, hi[split]])
+        wide = hi - lo >= 2
+        lo, hi = lo[wide], hi[wide]
+    return [pts[a:a + n][keep[a:a + n]] for a, n in zip(first, sizes)]
 
 
 def merge_strokes(strokes, tolerance_mm: float) -> list:
@@ -364,9 +381,12 @@ def merge_strokes(strokes, tolerance_mm: float) -> list:
 
 
 def _endpoints(strokes):
-    starts = np.array([s[0, 0] + 1j * s[0, 1] for s in strokes])
-    ends = np.array([s[-1, 0] + 1j * s[-1, 1] for s in strokes])
-    return starts, ends
+    """-> (K,) complex first points, (K,) complex last points of the strokes."""
+    if len(strokes) == 0:
+        return np.zeros(0, complex), np.zeros(0, complex)
+    starts = np.array([s[0] for s in strokes], dtype=float)
+    ends = np.array([s[-1] for s in strokes], dtype=float)
+    return starts[:, 0] + 1j * starts[:, 1], ends[:, 0] + 1j * ends[:, 1]
 
 
 def order_greedy(strokes, start_mm=(0.0, 0.0)) -> list:
@@ -494,7 +514,11 @@ OR_OPT_MAX_STROKES = 600          # above this, Or-opt's n^2 rounds cost too muc
 def order_strokes(strokes, start_mm=(0.0, 0.0), max_passes: int = 30) -> list:
     """Greedy nearest neighbour with reversal, then 2-opt and Or-opt in turn until neither
     improves (each with reversal), measured from start_mm."""
-    seq = order_greedy(strokes, start_mm)
+    return improve_order(order_greedy(strokes, start_mm), start_mm, max_passes)
+
+
+def improve_order(seq, start_mm=(0.0, 0.0), max_passes: int = 30) -> list:
+    """2-opt and Or-opt in turn on an order (e.g. the greedy one) until neither improves."""
     best = pen_up_mm(seq, start_mm)
     for _ in range(max(1, max_passes)):
         seq = two_opt(seq, start_mm, max_passes)
@@ -532,12 +556,14 @@ def plan_strokes(edge_image, mapping: SheetMapping, config: PlannerConfig) -> Pl
     strokes = [mapping.pixels_to_sheet(p[:, 0], p[:, 1]) for p in traced]
     t2 = time.perf_counter()
     strokes = merge_strokes(strokes, config.merge_tol_mm)
-    strokes = [simplify(smooth(s, config.smooth_mm), config.simplify_tol_mm) for s in strokes]
+    strokes = simplify_all([smooth(s, config.smooth_mm) for s in strokes],
+                           config.simplify_tol_mm)
     strokes = [s for s in strokes if polyline_length(s) >= max(config.min_stroke_mm, 1e-9)]
     t3 = time.perf_counter()
     unordered = strokes
-    greedy_up = pen_up_mm(order_greedy(strokes, config.start_mm))
-    strokes = order_strokes(strokes, config.start_mm, config.two_opt_passes)
+    greedy = order_greedy(strokes, config.start_mm)
+    greedy_up = pen_up_mm(greedy)
+    strokes = improve_order(greedy, config.start_mm, config.two_opt_passes)
     t4 = time.perf_counter()
     stats = {'traced': len(traced), 'strokes': len(strokes),
              'pen_up_greedy_mm': greedy_up, 'pen_up_mm': pen_up_mm(strokes),

@@ -95,6 +95,38 @@ def test_simplify_keeps_shape_within_tolerance():
     assert len(planner.simplify(straight, 0.0)) == 2        # collinear points are exact
 
 
+def _douglas_peucker_one_span_at_a_time(points, tol):
+    """The textbook recursion, span by span (the reference of simplify_all)."""
+    keep = np.zeros(len(points), bool)
+    keep[[0, -1]] = True
+    stack = [(0, len(points) - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        seg, rel = points[j] - points[i], points[i + 1:j] - points[i]
+        length = np.hypot(seg[0], seg[1])
+        dist = (np.abs(rel[:, 0] * seg[1] - rel[:, 1] * seg[0]) / length if length > 1e-12
+                else np.hypot(rel[:, 0], rel[:, 1]))
+        k = int(np.argmax(dist))
+        if dist[k] > tol:
+            keep[i + 1 + k] = True
+            stack += [(i, i + 1 + k), (i + 1 + k, j)]
+    return points[keep]
+
+
+def test_simplify_all_is_the_span_by_span_recursion_on_many_polylines():
+    rng = np.random.default_rng(3)
+    lines = [np.cumsum(rng.normal(size=(n, 2)), axis=0) for n in (1, 2, 3, 7, 50, 400)]
+    lines.append(np.array([[0.0, 0], [1, 1], [2, 0], [1, -1], [0, 0]]))   # closed: ends equal
+    lines.append(np.round(lines[4] * 2) / 2)                              # ties in distance
+    got = planner.simplify_all(lines, 0.3)
+    for line, out in zip(lines, got):
+        line = planner._drop_collinear(line)
+        want = line if len(line) < 3 else _douglas_peucker_one_span_at_a_time(line, 0.3)
+        np.testing.assert_array_equal(out, want)
+
+
 def test_merge_joins_close_ends_and_not_far_ones():
     a = np.array([[0.0, 0], [10, 0]])
     b = np.array([[20.0, 0], [10.3, 0]])      # its end meets a's end

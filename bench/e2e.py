@@ -1,6 +1,7 @@
 """Bench: `betty draw` end to end on the twin, wall time per stage and in total.
 
     .venv/bin/python bench/e2e.py [--image PATH] [--runs 1] [--out bench/results/e2e.json]
+                                  [--against REF] [--stages-only]
 
 Runs the real main job (every node its own process, MuJoCo twin at real_time_factor 0) and
 reads the stage wall times it records in report.json. Targets (issue 8): photo to
@@ -16,6 +17,13 @@ the job's report: strokes, poses, pen-down length) is timed three ways side by s
 the defaults of before (`profile='junction'`, 0.5 m/s^2, 4 rad/s^2), and toppra 0.6 (TOPP-RA)
 on the very same samples with the same joint speed and acceleration limits and the pen-tip
 speed and acceleration along the path, each stretch between two rests on its own.
+
+--against REF also runs the job with the packages of the photo-to-trajectory stages
+(betty_kinematics, betty_vision, betty_ros) as they are at git REF, in turns with the
+working tree's (run k: this tree first when k is even, REF first when odd), and prints
+the stage times of both with their ratio: the anchor of the stage timing, in the same run
+on the same machine load. --stages-only leaves out the timing of the same plan and the
+recording pairs.
 """
 from __future__ import annotations
 
@@ -143,10 +151,29 @@ def timing_side_by_side(image, report_plan):
             'target_s': FAST_TARGET_S, 'target_ratio': FAST_TARGET_RATIO}
 
 
-def one_run(image, out, record=True):
+AGAINST_PACKAGES = ('betty_kinematics', 'betty_vision', 'betty_ros')
+
+
+def export_packages(ref, into):
+    """The AGAINST_PACKAGES of git `ref` under `into` -> PYTHONPATH that puts them first."""
+    import io
+    import tarfile
+    tar = subprocess.run(['git', '-C', str(REPO), 'archive', ref, *AGAINST_PACKAGES],
+                         capture_output=True, check=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(tar)) as archive:
+        archive.extractall(into, filter='data')
+    return ':'.join(str(pathlib.Path(into) / p) for p in AGAINST_PACKAGES)
+
+
+def one_run(image, out, record=True, pythonpath=None):
+    import os
     cmd = [str(BETTY), 'draw', '--out', str(out)] + ([str(image)] if image else [])
     cmd += [] if record else ['--no-record']
-    result = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    env = dict(os.environ)
+    if pythonpath:
+        env['PYTHONPATH'] = pythonpath + (':' + env['PYTHONPATH'] if env.get('PYTHONPATH')
+                                          else '')
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=900, env=env)
     report = json.loads((pathlib.Path(out) / 'report.json').read_text())
     if result.returncode != 0:
         raise SystemExit(f'betty draw failed ({result.returncode}): {result.stderr[-2000:]}')
@@ -176,25 +203,54 @@ def main(argv=None):
     parser.add_argument('--image', default=None)
     parser.add_argument('--runs', type=int, default=1)
     parser.add_argument('--out', default=str(RESULTS))
+    parser.add_argument('--against', default=None, metavar='REF',
+                        help='also run the photo-to-trajectory packages of git REF, in turns')
+    parser.add_argument('--stages-only', action='store_true',
+                        help='stage times only: no timing of the same plan, no recording pairs')
     args = parser.parse_args(argv)
-    reports = []
-    for _ in range(args.runs):
-        with tempfile.TemporaryDirectory() as tmp:
-            reports.append(one_run(args.image, tmp))
+    reports, anchor = [], []
+    with tempfile.TemporaryDirectory() as old_tree:
+        old_path = export_packages(args.against, old_tree) if args.against else None
+        for k in range(args.runs):
+            order = (None, old_path) if k % 2 == 0 else (old_path, None)
+            for path in order if old_path else (None,):
+                with tempfile.TemporaryDirectory() as tmp:
+                    (anchor if path else reports).append(one_run(args.image, tmp,
+                                                                 pythonpath=path))
     stages = {s: statistics.median(r['stage_wall_s'].get(s, float('nan')) for r in reports)
               for s in STAGES}
+    anchor_stages = ({s: statistics.median(r['stage_wall_s'].get(s, float('nan'))
+                                           for r in anchor) for s in STAGES} if anchor else None)
     robot_s = statistics.median(r['robot_drawing_time_s'] for r in reports)
     rows = [(s, stages[s], TARGETS.get(s)) for s in STAGES]
-    print(f'{"stage":<22}{"wall s":>10}{"target s":>10}  ok')
+    against = f'{args.against} s' if anchor_stages else ''
+    print(f'{"stage":<22}{"wall s":>10}{"target s":>10}  ok' +
+          (f'{against:>14}{"ratio":>8}' if anchor_stages else ''))
     for name, value, target in rows:
         ok = '' if target is None else ('yes' if value <= target else 'NO')
-        print(f'{name:<22}{value:>10.3f}{"" if target is None else f"{target:>10.1f}":>10}  {ok}')
+        line = f'{name:<22}{value:>10.3f}{"" if target is None else f"{target:>10.1f}":>10}  {ok}'
+        if anchor_stages:
+            line = f'{line:<44}{anchor_stages[name]:>14.3f}{value / anchor_stages[name]:>8.2f}'
+        print(line)
+    if anchor_stages:
+        print(f'(median of {args.runs} run(s) each, in turns; {args.against}: the packages '
+              f'{", ".join(AGAINST_PACKAGES)} at that commit)')
     print(f'{"robot drawing time":<22}{robot_s:>10.1f}{ROBOT_TIME_TARGET_S:>10.1f}  '
           f'{"yes" if robot_s <= ROBOT_TIME_TARGET_S else "NO"}'
           f'   (published robots {PUBLISHED_ROBOTS_S[0]:.0f}-{PUBLISHED_ROBOTS_S[1]:.0f} s)')
     sim_rtf = robot_s / stages['execute'] if stages['execute'] else float('nan')
     print(f'{"twin speed":<22}{sim_rtf:>10.1f}x real time while drawing')
     last = reports[-1]
+    summary = {'runs': args.runs, 'image': last['image'], 'stage_wall_s': stages,
+               'stage_wall_s_each_run': [r['stage_wall_s'] for r in reports],
+               'against': args.against, 'against_stage_wall_s': anchor_stages,
+               'against_stage_wall_s_each_run': [r['stage_wall_s'] for r in anchor],
+               'targets_s': TARGETS, 'robot_drawing_time_s': robot_s,
+               'twin_real_time_factor_while_drawing': sim_rtf,
+               'plan': last.get('plan')}
+    if args.stages_only:
+        _write(args.out, summary)
+        return
     side = timing_side_by_side(args.image, last.get('plan'))
     print(f'\nthe same plan ({side["plan"]["strokes"]} strokes, {side["plan"]["poses"]} poses, '
           f'{side["plan"]["pen_down_mm"]:.0f} mm pen-down; same as the job: '
@@ -216,17 +272,18 @@ def main(argv=None):
     print(f'\nrecording (run.mcap, {cost["run_mcap_bytes"] / 1e6:.1f} MB): job wall '
           f'{cost["with_recording_wall_s"]:.1f} s with, {cost["without_recording_wall_s"]:.1f} s'
           f' without (--no-record): {cost["ratio"]:.2f}x, median of {cost["pairs"]} pair(s)')
-    summary = {'runs': args.runs, 'image': last['image'], 'stage_wall_s': stages,
-               'recording_cost': cost,
-               'targets_s': TARGETS, 'robot_drawing_time_s': robot_s,
-               'robot_time_target_s': ROBOT_TIME_TARGET_S,
-               'published_portrait_robots_s': PUBLISHED_ROBOTS_S,
-               'twin_real_time_factor_while_drawing': sim_rtf,
-               'plan': last.get('plan'), 'fidelity_vs_plan': last.get('fidelity_vs_plan'),
-               'fidelity_vs_edges': last.get('fidelity_vs_edges'),
-               'paper8_cost': last.get('paper8_cost'),
-               'timing_of_the_same_plan': side}
-    out = pathlib.Path(args.out)
+    summary.update({'recording_cost': cost,
+                    'robot_time_target_s': ROBOT_TIME_TARGET_S,
+                    'published_portrait_robots_s': PUBLISHED_ROBOTS_S,
+                    'fidelity_vs_plan': last.get('fidelity_vs_plan'),
+                    'fidelity_vs_edges': last.get('fidelity_vs_edges'),
+                    'paper8_cost': last.get('paper8_cost'),
+                    'timing_of_the_same_plan': side})
+    _write(args.out, summary)
+
+
+def _write(path, summary):
+    out = pathlib.Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(summary, indent=2) + '\n')
     print(f'wrote {out}')

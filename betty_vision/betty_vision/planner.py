@@ -389,16 +389,34 @@ def _endpoints(strokes):
     return starts[:, 0] + 1j * starts[:, 1], ends[:, 0] + 1j * ends[:, 1]
 
 
+def _start_point(start_mm) -> complex:
+    """start_mm (u, v) -> complex; None (free start: the first stroke costs no travel) ->
+    NaN, which `_travel` counts as no distance."""
+    return complex(np.nan, np.nan) if start_mm is None else complex(start_mm[0], start_mm[1])
+
+
+def _travel(p, q):
+    """|p - q| [mm], 0 where either end is the free start (NaN)."""
+    d = np.abs(p - q)
+    return np.where(np.isnan(d), 0.0, d)
+
+
 def order_greedy(strokes, start_mm=(0.0, 0.0)) -> list:
-    """Nearest neighbour from start_mm, each stroke entered at its nearer end."""
+    """Nearest neighbour from start_mm, each stroke entered at its nearer end (start_mm
+    None: from the end of the first stroke as given, as vpype's linesort)."""
     n = len(strokes)
     if n == 0:
         return []
     starts, ends = _endpoints(strokes)
     remaining = np.ones(n, bool)
-    pos = complex(start_mm[0], start_mm[1])
     out = []
-    for _ in range(n):
+    if start_mm is None:
+        out.append(strokes[0])
+        remaining[0] = False
+        pos = ends[0]
+    else:
+        pos = complex(start_mm[0], start_mm[1])
+    for _ in range(n - len(out)):
         ds = np.where(remaining, np.abs(starts - pos), np.inf)
         de = np.where(remaining, np.abs(ends - pos), np.inf)
         i, j = int(np.argmin(ds)), int(np.argmin(de))
@@ -415,14 +433,15 @@ def order_greedy(strokes, start_mm=(0.0, 0.0)) -> list:
 
 def two_opt(strokes, start_mm=(0.0, 0.0), max_passes: int = 30) -> list:
     """2-opt over the stroke order with reversal: reversing a run of strokes (each one flipped)
-    when that shortens the pen-up travel from start_mm through all strokes."""
+    when that shortens the pen-up travel from start_mm (None: a free start) through all
+    strokes."""
     n = len(strokes)
     if n < 2 or max_passes <= 0:
         return list(strokes)
     a, b = _endpoints(strokes)            # entry and exit of each stroke in its order
     order = np.arange(n)
     flipped = np.zeros(n, bool)
-    start = complex(start_mm[0], start_mm[1])
+    start = _start_point(start_mm)
     for _ in range(max_passes):
         improved = False
         for i in range(n):
@@ -435,8 +454,8 @@ def two_opt(strokes, start_mm=(0.0, 0.0), max_passes: int = 30) -> list:
             if js.size > 1:
                 after_old[:-1] = np.abs(b[js[:-1]] - nxt_entry)
                 after_new[:-1] = np.abs(a[i] - nxt_entry)
-            delta = (np.abs(prev_exit - b[js]) + after_new
-                     - np.abs(prev_exit - a[i]) - after_old)
+            delta = (_travel(prev_exit, b[js]) + after_new
+                     - _travel(prev_exit, a[i]) - after_old)
             k = int(np.argmin(delta))
             if delta[k] < -1e-9:
                 j = i + k
@@ -453,7 +472,8 @@ def two_opt(strokes, start_mm=(0.0, 0.0), max_passes: int = 30) -> list:
 def or_opt(strokes, start_mm=(0.0, 0.0), max_moves: int | None = None,
            max_run: int = 3) -> list:
     """Or-opt over the stroke order: move a run of up to max_run consecutive strokes, as it
-    is or reversed, into the gap where it shortens the pen-up travel from start_mm most;
+    is or reversed, into the gap where it shortens the pen-up travel from start_mm (None: a
+    free start) most;
     best move first, until no move helps (or max_moves, default 4 n, moves were made).
     Each round evaluates every run against every gap at once: O(n^2) memory and time."""
     n = len(strokes)
@@ -462,13 +482,13 @@ def or_opt(strokes, start_mm=(0.0, 0.0), max_moves: int | None = None,
     a, b = _endpoints(strokes)                 # entry / exit of each stroke, in order
     order = np.arange(n)
     flipped = np.zeros(n, bool)
-    start = complex(start_mm[0], start_mm[1])
+    start = _start_point(start_mm)
     max_moves = 4 * n if max_moves is None else max_moves
     for _ in range(max_moves):
         x = np.concatenate([[start], b])       # gap g lies between stroke g-1 and stroke g
         y = np.concatenate([a, [np.nan]])      # (gap 0 after the start, gap n at the end)
         last = np.isnan(y.real)
-        base = np.where(last, 0.0, np.abs(x - y))
+        base = np.where(last, 0.0, _travel(x, y))
         best = (-1e-9, None)
         gaps = np.arange(n + 1)
         for k in range(1, min(max_run, n - 1) + 1):
@@ -477,12 +497,12 @@ def or_opt(strokes, start_mm=(0.0, 0.0), max_moves: int | None = None,
             before = x[i]
             after_exists = i + k < n
             after = np.where(after_exists, y[np.minimum(i + k, n)], 0)
-            gain = np.abs(before - seg_in) + np.where(
-                after_exists, np.abs(seg_out - after) - np.abs(before - after), 0.0)
-            ins_f = (np.abs(x[None, :] - seg_in[:, None])
+            gain = _travel(before, seg_in) + np.where(
+                after_exists, np.abs(seg_out - after) - _travel(before, after), 0.0)
+            ins_f = (_travel(x[None, :], seg_in[:, None])
                      + np.where(last[None, :], 0.0, np.abs(seg_out[:, None] - y[None, :]))
                      - base[None, :])
-            ins_r = (np.abs(x[None, :] - seg_out[:, None])
+            ins_r = (_travel(x[None, :], seg_out[:, None])
                      + np.where(last[None, :], 0.0, np.abs(seg_in[:, None] - y[None, :]))
                      - base[None, :])
             touching = (gaps[None, :] >= i[:, None]) & (gaps[None, :] <= (i + k)[:, None])
@@ -513,7 +533,8 @@ OR_OPT_MAX_STROKES = 600          # above this, Or-opt's n^2 rounds cost too muc
 
 def order_strokes(strokes, start_mm=(0.0, 0.0), max_passes: int = 30) -> list:
     """Greedy nearest neighbour with reversal, then 2-opt and Or-opt in turn until neither
-    improves (each with reversal), measured from start_mm."""
+    improves (each with reversal), measured from start_mm (None: a free start, the pen-up
+    travel between strokes only, vpype's measure)."""
     return improve_order(order_greedy(strokes, start_mm), start_mm, max_passes)
 
 

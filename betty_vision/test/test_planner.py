@@ -174,6 +174,25 @@ def test_local_search_never_lengthens_and_keeps_the_strokes(improve):
     assert same_strokes(better, strokes)
 
 
+def test_free_start_orders_for_the_travel_between_strokes_only():
+    rng = np.random.default_rng(5)
+    for _ in range(4):
+        strokes = [rng.uniform(0, 100, (2, 2)) for _ in range(5)]
+        greedy = planner.order_greedy(strokes, None)
+        assert greedy[0] is strokes[0]                     # vpype's start: the first as given
+        ordered = planner.order_strokes(strokes, None)
+        assert same_strokes(ordered, strokes)
+        got = planner.pen_up_mm(ordered)
+        assert got <= planner.pen_up_mm(greedy) + 1e-9
+        # a local search: within 15 % of the best order on these cases (the fixed start of
+        # the test above: 10 %)
+        assert got <= 1.15 * brute_force_pen_up(strokes, None) + 1e-9
+    # a start far from every stroke costs nothing when the start is free
+    far = [s + 1000.0 for s in strokes]
+    assert planner.pen_up_mm(planner.two_opt(far, None)) == pytest.approx(
+        planner.pen_up_mm(planner.two_opt(strokes, None)))
+
+
 def test_or_opt_moves_a_stroke_out_of_the_way():
     # a far stroke sits in the middle of a row of strokes: moving it to the end pays
     row = [np.array([[10.0 * k, 0], [10.0 * k + 5, 0]]) for k in range(6)]

@@ -24,6 +24,14 @@ working tree's (run k: this tree first when k is even, REF first when odd), and 
 the stage times of both with their ratio: the anchor of the stage timing, in the same run
 on the same machine load. --stages-only leaves out the timing of the same plan and the
 recording pairs.
+
+Wall times on this shared 2-core machine follow the load of everything else on it, so the
+same comparison is also made in CPU time, which the load hardly changes: the callbacks of
+path_planner_node (edge image -> path published) and ik_node (path bytes -> trajectory
+published) run in this process on the job's photo, with their real publishers, and the
+job's own reading of the path and the trajectory (rclpy's deserializer, in betty_bringup);
+the median CPU time of --cpu-repeats runs each, for the tree and for REF (in a process of
+its own with REF's packages first on PYTHONPATH).
 """
 from __future__ import annotations
 
@@ -165,6 +173,89 @@ def export_packages(ref, into):
     return ':'.join(str(pathlib.Path(into) / p) for p in AGAINST_PACKAGES)
 
 
+def node_cpu_s(image, repeats):
+    """CPU time [s] of the plan and ik stages' node callbacks on the plan of `image` (median
+    of `repeats`), with the modules this process imports -> dict."""
+    from nav_msgs.msg import Path
+    import rclpy
+    from rclpy.serialization import deserialize_message
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import Image
+    from trajectory_msgs.msg import JointTrajectory
+
+    from betty_kinematics import ik_node
+    from betty_ros import messages
+    from betty_vision import data
+    from betty_vision import face
+    from betty_vision import image_msg
+    from betty_vision import path_planner_node
+    from betty_vision import portrait
+    photo = data.load(data.DEFAULT_FACE) if image is None else _read(image)
+    art = portrait.make(photo, face.largest(face.detect(photo)),
+                        portrait.config_for('lines', 'medium')).line_art
+    edges_msg = image_msg.fill_message(Image(), art, 'mono8')
+    rclpy.init()
+    try:
+        planner_node = path_planner_node.PathPlannerNode()
+        ik = ik_node.IkNode()
+        sent = {}
+
+        def keep(publisher, key):
+            """The publisher publishes as before and keeps the bytes of what it sent."""
+            real = publisher.publish
+
+            def publish(msg):
+                sent[key] = msg if isinstance(msg, bytes) else serialize_message(msg)
+                real(msg)
+            publisher.publish = publish
+
+        keep(planner_node.path_pub, 'path')
+        keep(ik.traj_pub, 'trajectory')
+
+        def cpu(fn):
+            times = []
+            for _ in range(repeats + 1):                   # the first run warms up
+                t0 = time.process_time()
+                fn()
+                times.append(time.process_time() - t0)
+            return statistics.median(times[1:])
+
+        out = {'plan: path_planner_node': cpu(lambda: planner_node._on_edges(edges_msg))}
+        # stamp 0: ik_node plans every copy (it skips a repeated non-zero stamp)
+        raw_path = bytearray(sent['path'])
+        raw_path[4:12] = bytes(8)
+        raw_path = bytes(raw_path)
+        out['plan: the job reads the path'] = cpu(lambda: deserialize_message(raw_path, Path))
+        out['ik: ik_node'] = cpu(lambda: ik._on_raw_path(raw_path))
+        raw_traj = sent['trajectory']
+        out['ik: the job reads the trajectory'] = cpu(
+            lambda: deserialize_message(raw_traj, JointTrajectory))
+        out['poses'] = messages.path_pose_count(raw_path)
+        planner_node.destroy_node()
+        ik.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    return out
+
+
+def cpu_side_by_side(image, repeats, old_path):
+    """node_cpu_s of this tree and, if old_path, of REF (own processes) -> (new, old)."""
+    import os
+    results = []
+    for path in (None, old_path) if old_path else (None,):
+        env = dict(os.environ)
+        if path:
+            env['PYTHONPATH'] = path + (':' + env['PYTHONPATH'] if env.get('PYTHONPATH')
+                                        else '')
+        cmd = [sys.executable, __file__, '--node-cpu', '--cpu-repeats', str(repeats)]
+        cmd += ['--image', str(image)] if image else []
+        done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+        if done.returncode != 0:
+            raise SystemExit(f'node CPU run failed: {done.stderr[-2000:]}')
+        results.append(json.loads(done.stdout.strip().splitlines()[-1]))
+    return results[0], (results[1] if old_path else None)
+
+
 def one_run(image, out, record=True, pythonpath=None):
     import os
     cmd = [str(BETTY), 'draw', '--out', str(out)] + ([str(image)] if image else [])
@@ -207,7 +298,13 @@ def main(argv=None):
                         help='also run the photo-to-trajectory packages of git REF, in turns')
     parser.add_argument('--stages-only', action='store_true',
                         help='stage times only: no timing of the same plan, no recording pairs')
+    parser.add_argument('--cpu-repeats', type=int, default=5)
+    parser.add_argument('--node-cpu', action='store_true', help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.node_cpu:               # the child of cpu_side_by_side: one JSON line
+        logging.getLogger().setLevel(logging.ERROR)
+        print(json.dumps(node_cpu_s(args.image, args.cpu_repeats)))
+        return
     reports, anchor = [], []
     with tempfile.TemporaryDirectory() as old_tree:
         old_path = export_packages(args.against, old_tree) if args.against else None
@@ -240,10 +337,23 @@ def main(argv=None):
           f'   (published robots {PUBLISHED_ROBOTS_S[0]:.0f}-{PUBLISHED_ROBOTS_S[1]:.0f} s)')
     sim_rtf = robot_s / stages['execute'] if stages['execute'] else float('nan')
     print(f'{"twin speed":<22}{sim_rtf:>10.1f}x real time while drawing')
+    cpu_new, cpu_old = cpu_side_by_side(args.image, args.cpu_repeats, old_path_for(args))
+    print(f'\nCPU time of the stages\' work (median of {args.cpu_repeats}; '
+          f'{cpu_new["poses"]} poses):')
+    print(f'{"":<36}{"ms":>8}' + (f'{args.against + " ms":>14}{"ratio":>8}' if cpu_old else ''))
+    for key, value in cpu_new.items():
+        if key == 'poses':
+            continue
+        line = f'{key:<36}{1e3 * value:>8.1f}'
+        if cpu_old:
+            line += f'{1e3 * cpu_old[key]:>14.1f}{value / cpu_old[key]:>8.2f}'
+        print(line)
     last = reports[-1]
     summary = {'runs': args.runs, 'image': last['image'], 'stage_wall_s': stages,
                'stage_wall_s_each_run': [r['stage_wall_s'] for r in reports],
                'against': args.against, 'against_stage_wall_s': anchor_stages,
+               'stage_cpu_s': cpu_new, 'against_stage_cpu_s': cpu_old,
+               'cpu_repeats': args.cpu_repeats,
                'against_stage_wall_s_each_run': [r['stage_wall_s'] for r in anchor],
                'targets_s': TARGETS, 'robot_drawing_time_s': robot_s,
                'twin_real_time_factor_while_drawing': sim_rtf,
@@ -280,6 +390,14 @@ def main(argv=None):
                     'paper8_cost': last.get('paper8_cost'),
                     'timing_of_the_same_plan': side})
     _write(args.out, summary)
+
+
+def old_path_for(args):
+    """PYTHONPATH of REF's packages for the CPU runs (exported again: the runs' copy is gone)."""
+    if not args.against:
+        return None
+    into = tempfile.mkdtemp(prefix='e2e-against-')
+    return export_packages(args.against, into)
 
 
 def _write(path, summary):

@@ -454,8 +454,11 @@ def two_opt(strokes, start_mm=(0.0, 0.0), max_passes: int = 30) -> list:
             if js.size > 1:
                 after_old[:-1] = np.abs(b[js[:-1]] - nxt_entry)
                 after_new[:-1] = np.abs(a[i] - nxt_entry)
-            delta = (_travel(prev_exit, b[js]) + after_new
-                     - _travel(prev_exit, a[i]) - after_old)
+            if i == 0 and start_mm is None:          # a free start: no travel to a run
+                delta = after_new - after_old
+            else:
+                delta = (np.abs(prev_exit - b[js]) + after_new
+                         - np.abs(prev_exit - a[i]) - after_old)
             k = int(np.argmin(delta))
             if delta[k] < -1e-9:
                 j = i + k

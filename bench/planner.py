@@ -115,7 +115,7 @@ def rotate_closed(strokes, close_mm, rounds=3):
     count = sum(closed)
     if count == 0:
         return seq, 0
-    best, best_up = seq, planner.pen_up_mm(seq)
+    best, best_up = list(seq), planner.pen_up_mm(seq)
     for _ in range(rounds):
         for i, s in enumerate(seq):
             if not (len(s) >= 3 and np.linalg.norm(s[0] - s[-1]) <= close_mm
@@ -131,7 +131,7 @@ def rotate_closed(strokes, close_mm, rounds=3):
             seq[i] = np.vstack([ring[k:], ring[:k], ring[k:k + 1]])
         seq = planner.improve_order(seq, None)
         if planner.pen_up_mm(seq) < best_up:
-            best, best_up = seq, planner.pen_up_mm(seq)
+            best, best_up = list(seq), planner.pen_up_mm(seq)
     return best, count
 
 

@@ -63,7 +63,7 @@ class PortraitConfig:
     size_px: int = 320               # side of the line art [px]
     frame_side: float = 1.7          # frame side / face width
     frame_top: float = 0.7           # frame top above the brows / face width
-    grabcut_px: int = 192            # GrabCut runs at this side [px]
+    grabcut_px: int = 160            # GrabCut runs at this side [px]
     grabcut_context: float = 1.4     # ... on this multiple of the frame around it
     grabcut_iterations: int = 4
     fdog_tau: float = 0.5            # FDoG line threshold (lower: fewer lines)

@@ -247,6 +247,39 @@ class Trajectory:
               + (-6 * s2 + 6 * s) * q1 + (3 * s2 - 2 * s) * v1) / h
         return q, dq
 
+    def samples(self, times_s):
+        """`sample` at each of times_s (m,) -> (m, 10) positions, (m, 10) velocities, in one
+        pass (the same curve as `sample`, to rounding: its polynomial per segment)."""
+        ts = np.asarray(times_s, dtype=float).reshape(-1)
+        t = self.times_s
+        if len(t) == 1:
+            n = self.q_rad.shape[1]
+            return np.repeat(self.q_rad[:1], len(ts), axis=0), np.zeros((len(ts), n))
+        coef = self.__dict__.get('_coef')
+        if coef is None:
+            coef = self.__dict__['_coef'] = _segment_polynomials(t, self.q_rad, self.qd_rad_s)
+        held = np.clip(ts, t[0], t[-1])
+        k = np.clip(np.searchsorted(t, held, side='right') - 1, 0, len(t) - 2)
+        h = (t[k + 1] - t[k])[:, None]
+        s = (held[:, None] - t[k][:, None]) / h
+        c = coef[:, k]                               # (4, m, 10): q = c0 + c1 s + c2 s^2 + c3 s^3
+        q = c[0] + s * (c[1] + s * (c[2] + s * c[3]))
+        dq = (c[1] + s * (2.0 * c[2] + s * (3.0 * c[3]))) / h
+        dq[(ts <= t[0]) | (ts >= t[-1])] = 0.0
+        return q, dq
+
+
+def _segment_polynomials(t, q, qd) -> np.ndarray:
+    """(4, k-1, n) coefficients of each segment's position in s = (t - t_k) / h_k: the cubic
+    Hermite of `Trajectory.sample` (linear without velocities)."""
+    h = np.diff(t)[:, None]
+    q0, q1 = q[:-1], q[1:]
+    if qd is None:
+        zero = np.zeros_like(q0)
+        return np.stack([q0, q1 - q0, zero, zero])
+    v0, v1 = qd[:-1] * h, qd[1:] * h
+    return np.stack([q0, v0, 3 * (q1 - q0) - 2 * v0 - v1, 2 * (q0 - q1) + v0 + v1])
+
 
 def _structure(names, times, rows, vel_rows, problems: list) -> None:
     """The problems no policy can fix: sizes and times."""
@@ -470,6 +503,16 @@ def link_speed(speed_rad_s: float, speed_unit_rad_s: float, protocol: str) -> in
     return speed
 
 
+def link_speeds(speeds_rad_s, speed_unit_rad_s: float, protocol: str) -> np.ndarray:
+    """`link_speed` of each of speeds_rad_s (n,) -> (n,) int register values."""
+    check_protocol(protocol)
+    v = np.asarray(speeds_rad_s, dtype=float)
+    speed = np.clip(np.ceil(v / speed_unit_rad_s - 1e-9), 1, SPEED_MAX)
+    if protocol == 'paper8':
+        speed = 4 * np.maximum(np.minimum(_half_up(speed / 4.0), PAPER8_BYTE_MAX), 1)
+    return np.where(v > 0, speed, 0).astype(int)
+
+
 def frame_bytes(protocol: str) -> int:
     """Length of one SYNC_WRITE frame of `protocol` [bytes], header and checksum included."""
     check_protocol(protocol)
@@ -574,8 +617,7 @@ class Encoder:
         if np.ndim(speed_rad_s) == 0:
             speed = link_speed(speed_rad_s, self.speed_unit_rad_s, protocol)
             return q_applied, self.speed_rad_s(speed), pos.astype(int), speed
-        units = np.array([link_speed(v, self.speed_unit_rad_s, protocol)
-                          for v in np.asarray(speed_rad_s, dtype=float)])
+        units = link_speeds(speed_rad_s, self.speed_unit_rad_s, protocol)
         speeds = np.where(units == 0, math.inf, units * self.speed_unit_rad_s)
         return q_applied, speeds, pos.astype(int), units
 

@@ -387,9 +387,11 @@ def _pen(body, end, unit, start, m: RobotModel, twin: dict, shapes: dict) -> Non
     _collision(body, 'pen_shaft', **shaft)
     _visual(body, 'pen_nib_visual', 'nib', type='cylinder',
             fromto=(*shaft_to, *(end - unit * tip_r)), size=shapes['pen_nib_radius_m'])
+    # priority 1: a contact takes the pen's friction; without it MuJoCo takes the larger of
+    # the two geoms' (the board's default 1.0, five times pen_friction)
     _el(body, 'geom', name='pen', type='sphere', pos=end - unit * tip_r, size=tip_r,
         mass=twin['link_mass_kg']['pen'], friction=(twin['pen_friction'], 0.005, 0.0001),
-        material='nib', class_='pen')
+        priority=1, material='nib', class_='pen')
 
 
 def _arm(torso: ET.Element, m: RobotModel, arm: str, twin: dict, shapes: dict,

@@ -125,10 +125,10 @@ class GoalStream:
         traj = self.trajectory
         if traj is not None and now_s >= self.start_s:
             t = now_s - self.start_s
-            q, qd = traj.sample(t)
+            q, need = self._trajectory_need(traj, t, 1.0 / settings.rate_hz)
             j = list(traj.joint_indices)
             self.goals_q[j] = q[j]
-            need = self._trajectory_need(traj, t, 1.0 / settings.rate_hz)[j]
+            need = need[j]
             self.speeds_rad_s[j] = commands.joint_speeds_rad_s(
                 need, settings.speed_margin, settings.min_speed_rad_s,
                 settings.moving_speed_rad_s, self.caps_rad_s[j])
@@ -151,15 +151,13 @@ class GoalStream:
             self.shared_speed_rad_s = float(np.max(self.speeds_rad_s[moving]))
         return finished
 
-    def _trajectory_need(self, traj, t_s: float, frame_s: float) -> np.ndarray:
-        """(10,) the speed each joint of `traj` needs around t_s [rad/s]: the largest of its
-        |velocity| at t_s and one frame on and its average speed over each frame from two
-        frames back to one ahead."""
-        times = t_s + frame_s * np.arange(-2, 2)
-        q = np.array([traj.sample(float(tk))[0] for tk in times])
+    def _trajectory_need(self, traj, t_s: float, frame_s: float) -> tuple:
+        """-> (10,) the position of `traj` at t_s [rad], (10,) the speed each joint needs
+        around t_s [rad/s]: the largest of its |velocity| at t_s and one frame on and its
+        average speed over each frame from two frames back to one ahead."""
+        q, qd = traj.samples(t_s + frame_s * np.arange(-2, 2))     # t - 2f .. t + f
         need = np.max(np.abs(np.diff(q, axis=0)), axis=0) / frame_s
-        need = np.maximum(need, np.abs(traj.sample(t_s)[1]))
-        return np.maximum(need, np.abs(traj.sample(t_s + frame_s)[1]))
+        return q[2], np.maximum(need, np.abs(qd[2:]).max(axis=0))
 
     def frame_speeds_rad_s(self, protocol: str) -> np.ndarray:
         """(10,) the speed each servo gets through `protocol`: its own (`full10`), or the

@@ -62,6 +62,30 @@ def test_hermite_with_velocities_hits_points_and_velocities():
     np.testing.assert_allclose(qd[4:7], v1, atol=1e-6)
 
 
+@pytest.mark.parametrize('with_velocities', [True, False])
+def test_samples_at_many_times_are_sample_at_each(with_velocities):
+    rng = np.random.default_rng(4)
+    times = np.concatenate([[0.0], np.cumsum(rng.uniform(0.01, 0.1, 29))])
+    q = rng.normal(size=(30, 10))
+    t = cmd.Trajectory(times, q, rng.normal(size=(30, 10)) if with_velocities else None)
+    at = np.concatenate([[-1.0, 0.0, times[7], times[-1], times[-1] + 1.0],
+                         rng.uniform(-0.1, times[-1] + 0.1, 100)])
+    q_many, qd_many = t.samples(at)
+    for k, tk in enumerate(at):
+        q_one, qd_one = t.sample(float(tk))
+        np.testing.assert_allclose(q_many[k], q_one, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(qd_many[k], qd_one, rtol=0, atol=1e-9)
+    assert cmd.Trajectory(times[:1], q[:1], None).samples([0.0, 1.0])[0].shape == (2, 10)
+
+
+@pytest.mark.parametrize('protocol', ['full10', 'paper8'])
+def test_link_speeds_is_link_speed_of_each(protocol):
+    unit = default().dynamixel.speed_unit_rad_s
+    v = np.array([-1.0, 0.0, 1e-6, unit, 1.5 * unit, 2 * unit, 0.5, 3.3, 11.0, 1e3])
+    assert cmd.link_speeds(v, unit, protocol).tolist() == [
+        cmd.link_speed(x, unit, protocol) for x in v]
+
+
 def test_empty_velocity_rows_mean_linear():
     t = traj(['head_pan'], [1.0, 2.0], [[0.4], [0.0]], [[], []]).value
     assert t.qd_rad_s is None

@@ -69,6 +69,22 @@ class Sheet:
         elif self._current:
             self._finish()
 
+    def pen_samples(self, p_torso_m, down) -> None:
+        """Samples in order, as `pen` one by one: p_torso_m (k, 3) [m], down (k,) bool."""
+        p = np.asarray(p_torso_m, dtype=float)
+        down = np.asarray(down, dtype=bool)
+        o = self.origin_torso_m
+        uv = ((p[:, [0, 2]] - o[[0, 2]]) * 1000.0).tolist()
+        # runs of down samples; an up sample ends the stroke being drawn
+        edges = np.flatnonzero(np.diff(np.concatenate([[False], down, [False]]).astype(np.int8)))
+        for a, b in zip(edges[::2], edges[1::2]):
+            if a > 0 and self._current:
+                self._finish()
+            self._current.extend(map(tuple, uv[a:b]))
+            self.version += int(b - a)
+        if not down[-1] and self._current:
+            self._finish()
+
     def pen_up(self) -> None:
         if self._current:
             self._finish()

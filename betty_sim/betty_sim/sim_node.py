@@ -22,6 +22,7 @@ betty.yaml scenes to the model and the safety envelope.
 """
 from __future__ import annotations
 
+import array
 import dataclasses
 import json
 import math
@@ -117,6 +118,9 @@ class SimNode(Node):
         self.camera_pub = None
         self.add_post_set_parameters_callback(self._apply_params)
 
+        self._cache_params()
+        self._joint_msg = JointState(name=list(self.twin.robot.joint_names))
+        self._clock_msg = Clock()
         self.joint_pub = self.create_publisher(JointState, '/joint_states', 10)
         self.description_pub = description.publish(self, urdf.urdf_string(self.twin.robot))
         self.clock_pub = self.create_publisher(Clock, '/clock', 10)
@@ -159,6 +163,12 @@ class SimNode(Node):
     def _rtf(self) -> float:
         return float(self.get_parameter('real_time_factor').value)
 
+    def _cache_params(self) -> None:
+        """The parameters read at every simulated chunk, read once per change."""
+        self._chunk_s = 1.0 / float(self.get_parameter('joint_state_rate_hz').value)
+        self._wall_cap_hz = float(self.get_parameter('joint_state_wall_max_hz').value)
+        self._camera_rate_hz = float(self.get_parameter('camera_rate_hz').value)
+
     def _make_sitter(self):
         photo = str(self.get_parameter('sitter').value)
         if not photo:
@@ -183,6 +193,7 @@ class SimNode(Node):
 
     def _apply_params(self, params) -> None:
         names = {p.name for p in params}
+        self._cache_params()
         if names & set(BRIDGE_PARAMS):
             s = self._bridge_settings()
             self.twin.set_settings(s)
@@ -287,12 +298,11 @@ class SimNode(Node):
     def _on_timer(self) -> None:
         tw = self.twin
         rtf = self._rtf()
-        chunk_s = 1.0 / float(self.get_parameter('joint_state_rate_hz').value)
+        chunk_s = self._chunk_s
         wall_start = time.monotonic()
         if rtf == 0.0 and self._busy():
             while self._busy() and time.monotonic() - wall_start < SLICE_WALL_S:
                 tw.advance(chunk_s)
-                tw.progress()
                 self._after_chunk(fast=True)
             self._wall0, self._sim0 = time.monotonic(), tw.time_s
         else:
@@ -304,7 +314,6 @@ class SimNode(Node):
             while tw.time_s + 0.5 * chunk_s <= target \
                     and time.monotonic() - wall_start < SLICE_WALL_S:
                 tw.advance(chunk_s)
-                tw.progress()
                 self._after_chunk(fast=False)
         now = time.monotonic()
         if now - self._last_diag_wall >= DIAG_PERIOD_S:
@@ -336,7 +345,7 @@ class SimNode(Node):
         return super().destroy_node()
 
     def _publish_camera(self) -> None:
-        rate = float(self.get_parameter('camera_rate_hz').value)
+        rate = self._camera_rate_hz
         if rate <= 0:
             return
         if self._camera is None:
@@ -358,7 +367,7 @@ class SimNode(Node):
         if self.hits_pub is not None:
             self._publish_hits()
         now = time.monotonic()
-        cap = float(self.get_parameter('joint_state_wall_max_hz').value)
+        cap = self._wall_cap_hz
         if not fast or cap == 0.0 or now - self._last_pub_wall >= 1.0 / cap:
             self._publish_state()
             self._last_pub_wall = now
@@ -391,13 +400,15 @@ class SimNode(Node):
     def _publish_state(self) -> None:
         tw = self.twin
         q, qd, tau = tw.joint_state()
-        stamp = _stamp(tw.time_s)
-        msg = JointState()
-        msg.header.stamp = stamp
-        msg.name = tw.robot.joint_names
-        msg.position, msg.velocity, msg.effort = q.tolist(), qd.tolist(), tau.tolist()
+        ns = int(round(tw.time_s * NS_PER_S))
+        msg = self._joint_msg             # one message, refilled: no per-sample conversions
+        msg.header.stamp.sec, msg.header.stamp.nanosec = ns // NS_PER_S, ns % NS_PER_S
+        msg.position = array.array('d', q.tobytes())
+        msg.velocity = array.array('d', qd.tobytes())
+        msg.effort = array.array('d', tau.tobytes())
         self.joint_pub.publish(msg)
-        self.clock_pub.publish(Clock(clock=stamp))
+        self._clock_msg.clock = msg.header.stamp
+        self.clock_pub.publish(self._clock_msg)
 
     def _publish_sheet(self) -> None:
         self._last_sheet_wall = time.monotonic()

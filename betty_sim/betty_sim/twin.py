@@ -95,7 +95,9 @@ class Twin:
         self.pen_site = m.site('r_hand').id
         self.pen_geom = m.geom('pen').id
         self.board_geom = m.geom('board').id
-        self._ink_pair = tuple(sorted((self.pen_geom, self.board_geom)))
+        pair = tuple(sorted((self.pen_geom, self.board_geom)))
+        self._ink_pair = {pair, pair[::-1]}       # the pen on the board, either order
+        self._ink_pair_sorted = pair
         # drum scene: hand-pad contacts are hits (betty_sim.drum_hits), not collisions
         self.drum_hits = drum_hits.HitDetector(m) if drums else None
         self._hit_pairs = self.drum_hits.pairs if drums else frozenset()
@@ -112,8 +114,18 @@ class Twin:
         moving[m.body('torso').id] = False
         self._moving_body = moving.tolist()
 
+        # per-step records of one bridge tick (advance); the actuators in control order
+        self._all_actuators = m.nu == self.n and bool(np.all(self.act_ids == np.arange(m.nu)))
+        most = int(math.ceil(1.0 / (self.settings.rate_hz * self.dt))) + 2
+        self._grow_records(most)
+        self._tip_view = self.data.site_xpos[self.pen_site]
         self.kernel = kernel
         self.reset()
+
+    def _grow_records(self, k: int) -> None:
+        self._tips = np.zeros((k, 3))
+        self._forces = np.zeros((k, self.model.nu))
+        self._on_board = np.zeros(k, bool)
 
     # -- state ----------------------------------------------------------------------------
     def reset(self, keyframe: str = 'home') -> None:
@@ -260,13 +272,7 @@ class Twin:
     def advance(self, duration_s: float) -> None:
         """Simulate `duration_s` seconds (rounded to whole physics steps)."""
         steps = int(round(duration_s / self.dt))
-        m, d, dt = self.model, self.data, self.dt
-        ctrl = d.ctrl
-        force = d.actuator_force
-        act = self.act_ids
-        peak = self.peak_effort_nm
-        step = mujoco.mj_step
-        sample_every = self.sample_every
+        d, dt = self.data, self.dt
         done = 0
         while done < steps:
             if d.time + 0.5 * dt >= self._next_tick_s:
@@ -276,19 +282,60 @@ class Twin:
             # than its own Moving Speed (inf: register 0, no limit)
             reach = (self.servo_speed * dt) * np.arange(1, k + 1)[:, None]
             sp = self.setpoint + np.clip(self.servo_goal - self.setpoint, -reach, reach)
-            for i in range(k):
-                ctrl[act] = sp[i]
-                step(m, d)
-                self._steps += 1
-                if self._steps % sample_every == 0:
-                    self._sample_contacts()
-                np.maximum(peak, np.abs(force[act]), out=peak)
+            self._run_steps(k, sp)
             self.setpoint = np.array(sp[-1])
             done += k
         if self.traj_state == 'settling' and d.time >= self._settle_until_s:
             self.traj_state = 'done'
 
-    def _sample_contacts(self) -> None:
+    def _run_steps(self, k: int, sp: np.ndarray) -> None:
+        """k physics steps with the actuator controls sp (k, nu). Per step only what must
+        be read then (the pen tip, the actuator forces, the contacts); the pen's ink and
+        the peak efforts of the k steps are taken after them, in one go."""
+        d, m = self.data, self.model
+        step = mujoco.mj_step
+        ctrl, tip, force = d.ctrl, self._tip_view, d.actuator_force
+        if k > len(self._tips):
+            self._grow_records(k)
+        tips, forces, on_board = self._tips[:k], self._forces[:k], self._on_board[:k]
+        sampled = (self._steps + 1 + np.arange(k)) % self.sample_every == 0
+        every = self.drum_hits is not None        # drum hits: every contact, every sample
+        contacts = self.contacts_enabled or every
+        ink_pair = self._ink_pair
+        whole, act = self._all_actuators, self.act_ids
+        for i in range(k):
+            if whole:
+                ctrl[:] = sp[i]
+            else:
+                ctrl[act] = sp[i]
+            step(m, d)
+            tips[i] = tip
+            forces[i] = force
+            on_board[i] = False
+            if not (contacts and sampled[i]):
+                continue
+            nc = d.ncon
+            if every or self.active_pairs:
+                on_board[i] = self._contacts_now()
+            elif nc:
+                g = d.contact.geom[:nc]
+                if nc == 1 and (g[0, 0], g[0, 1]) in ink_pair:
+                    on_board[i] = True
+                else:
+                    on_board[i] = self._contacts_now()
+        self._steps += k
+        np.maximum(self.peak_effort_nm, np.abs(forces[:, self.act_ids]).max(axis=0),
+                   out=self.peak_effort_nm)
+        if self.ink_enabled and sampled.any():
+            t = tips[sampled]
+            down = on_board[sampled] | (t[:, 1] - self.board_top_m <= self.ink_tolerance_m)
+            if down.any() or self.pen_down:
+                self.sheet.pen_samples(t, down)
+            self.pen_down = bool(down[-1])
+
+    def _contacts_now(self) -> bool:
+        """The contacts of this step: drum hits, collisions -> whether the pen is on the
+        board."""
         d = self.data
         pen_on_board = False
         if self.drum_hits is not None:
@@ -297,7 +344,7 @@ class Twin:
             seen = {}
             for g1, g2 in d.contact.geom[:d.ncon].tolist():
                 key = (g1, g2) if g1 < g2 else (g2, g1)
-                if key == self._ink_pair:
+                if key == self._ink_pair_sorted:
                     pen_on_board = True
                     continue
                 if key in self._hit_pairs:
@@ -309,12 +356,7 @@ class Twin:
                 self._update_collisions(seen)
         elif self.active_pairs:
             self._update_collisions({})
-        if self.ink_enabled:
-            tip = d.site_xpos[self.pen_site]
-            down = pen_on_board or (tip[1] - self.board_top_m <= self.ink_tolerance_m)
-            if down or self.pen_down:
-                self.sheet.pen(tip, down)
-            self.pen_down = down
+        return pen_on_board
 
     def _update_collisions(self, seen: dict) -> None:
         m = self.model

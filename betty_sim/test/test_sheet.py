@@ -66,3 +66,19 @@ def test_ink_outside_the_area_is_kept_and_clipped(sheet):
     sheet.pen_up()
     assert sheet.ink_length_mm() == pytest.approx(10.0)
     assert (sheet.raster() == 255).all()
+
+
+def test_samples_in_one_go_are_the_samples_one_by_one(sheet):
+    rng = np.random.default_rng(3)
+    p = sheet.sheet_mm_to_torso(rng.uniform(0, 120, size=(400, 2)))
+    down = rng.uniform(size=400) < 0.7
+    one_by_one = Sheet.from_robot(default())
+    for pk, dk in zip(p, down):
+        one_by_one.pen(pk, dk)
+    for a, b in ((0, 1), (1, 57), (57, 58), (58, 300), (300, 400)):   # batches of any size
+        sheet.pen_samples(p[a:b], down[a:b])
+    assert sheet.version == one_by_one.version
+    got, want = sheet.all_strokes(), one_by_one.all_strokes()
+    assert len(got) == len(want) > 10
+    for g, w in zip(got, want):
+        np.testing.assert_array_equal(g, w)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
+from betty_description import mjcf
 import betty_kinematics as bk
 
 RIGHT = ['r_shoulder_frontal', 'r_shoulder_lateral', 'r_elbow']
@@ -184,6 +185,17 @@ def test_the_pen_on_the_board_is_ink_not_a_collision(twin):
     assert twin.pen_down
     assert twin.collisions() == []
     assert abs(twin.pen_tip_m()[1] - r.board.top_y_m) < 1e-3
+
+def test_the_pen_on_the_paper_slides_with_the_pens_friction(twin):
+    # the tip 0.3 mm into the board: the contact takes the pen's friction, not the larger
+    # of the two geoms' (the board's default is 1.0)
+    p = twin.sheet.sheet_mm_to_torso(np.array([[60.0, 60.0]]))[0] - [0.0, 0.0003, 0.0]
+    d = twin.data
+    d.qpos[twin.qpos_adr[4:7]] = bk.ik(p, 'right').q
+    mujoco.mj_forward(twin.model, d)
+    pen_contacts = [d.contact.friction[i][0] for i in range(d.ncon)
+                    if twin.pen_geom in d.contact.geom[i]]
+    assert pen_contacts == [pytest.approx(mjcf._twin(twin.robot)['pen_friction'])]
 
 
 def test_reset_to_the_home_keyframe(twin):

@@ -1,6 +1,7 @@
 """Bench: `betty draw` end to end on the twin, wall time per stage and in total.
 
-    .venv/bin/python bench/e2e.py [--image PATH] [--runs 1] [--out bench/results/e2e.json]
+    .venv/bin/python bench/e2e.py [--image PATH] [--runs 1] [--twin-only]
+                                  [--out bench/results/e2e.json]
 
 Runs the real main job (every node its own process, MuJoCo twin at real_time_factor 0) and
 reads the stage wall times it records in report.json. Targets (issue 8): photo to
@@ -8,6 +9,11 @@ trajectory ready <= 0.5 s; the whole portrait simulated in <= 30 s wall; robot d
 of the default portrait <= 90 s (published portrait robots: about 80 s to 25 min). The
 anchor for the robot time is that published range; the wall-time targets are ratios of
 this run's own stages, so a loaded machine shows up as a slower run, not a wrong one.
+
+The twin's speed while drawing (robot s / execute wall s) is set beside an anchor measured
+right after each run in this process: plain `mujoco.mj_step` on the twin's scene for 20 s of
+simulated time (real-time factor by wall and by CPU time), so a loaded machine shows as a
+lower anchor too; `--twin-only` stops there (no timing comparison, no recording pairs).
 
 Then the same plan (rebuilt in this process by the job's own pipeline and checked against
 the job's report: strokes, poses, pen-down length) is timed three ways side by side
@@ -143,6 +149,19 @@ def timing_side_by_side(image, report_plan):
             'target_s': FAST_TARGET_S, 'target_ratio': FAST_TARGET_RATIO}
 
 
+def anchor_rtf(seconds: float = 20.0) -> dict:
+    """Plain mj_step on the twin's scene, control held: real-time factor by wall and CPU."""
+    import mujoco
+
+    from betty_description import mjcf
+    m = mjcf.load_model()
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.key('home').id)
+    t0, c0 = time.perf_counter(), time.process_time()
+    mujoco.mj_step(m, d, nstep=int(round(seconds / m.opt.timestep)))
+    return {'wall': d.time / (time.perf_counter() - t0), 'cpu': d.time / (time.process_time() - c0)}
+
+
 def one_run(image, out, record=True):
     cmd = [str(BETTY), 'draw', '--out', str(out)] + ([str(image)] if image else [])
     cmd += [] if record else ['--no-record']
@@ -175,12 +194,15 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--image', default=None)
     parser.add_argument('--runs', type=int, default=1)
+    parser.add_argument('--twin-only', action='store_true',
+                        help="the runs and the twin's speed only (no timing, no recording)")
     parser.add_argument('--out', default=str(RESULTS))
     args = parser.parse_args(argv)
-    reports = []
+    reports, anchors = [], []
     for _ in range(args.runs):
         with tempfile.TemporaryDirectory() as tmp:
             reports.append(one_run(args.image, tmp))
+        anchors.append(anchor_rtf())
     stages = {s: statistics.median(r['stage_wall_s'].get(s, float('nan')) for r in reports)
               for s in STAGES}
     robot_s = statistics.median(r['robot_drawing_time_s'] for r in reports)
@@ -193,8 +215,26 @@ def main(argv=None):
           f'{"yes" if robot_s <= ROBOT_TIME_TARGET_S else "NO"}'
           f'   (published robots {PUBLISHED_ROBOTS_S[0]:.0f}-{PUBLISHED_ROBOTS_S[1]:.0f} s)')
     sim_rtf = robot_s / stages['execute'] if stages['execute'] else float('nan')
-    print(f'{"twin speed":<22}{sim_rtf:>10.1f}x real time while drawing')
+    per_run = [r['robot_drawing_time_s'] / r['stage_wall_s']['execute'] for r in reports]
+    anchor_wall = statistics.median(a['wall'] for a in anchors)
+    anchor_cpu = statistics.median(a['cpu'] for a in anchors)
+    over_anchor = statistics.median(x / a['wall'] for x, a in zip(per_run, anchors))
+    print(f'{"twin speed":<22}{sim_rtf:>10.1f}x real time while drawing (runs: '
+          + ', '.join(f'{x:.1f}x' for x in per_run) + ')')
+    print(f'{"anchor":<22}{anchor_wall:>10.1f}x plain mj_step after each run (by CPU time '
+          f'{anchor_cpu:.1f}x); twin / anchor {over_anchor:.3f}')
+    twin = {'twin_real_time_factor_while_drawing': sim_rtf, 'runs_real_time_factor': per_run,
+            'anchor_mj_step_real_time_factor': anchors, 'twin_over_anchor': over_anchor}
     last = reports[-1]
+    if args.twin_only:
+        out = pathlib.Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps({'runs': args.runs, 'stage_wall_s': stages,
+                                   'robot_drawing_time_s': robot_s, **twin,
+                                   'fidelity_vs_plan': last.get('fidelity_vs_plan')},
+                                  indent=2) + '\n')
+        print(f'wrote {out}')
+        return
     side = timing_side_by_side(args.image, last.get('plan'))
     print(f'\nthe same plan ({side["plan"]["strokes"]} strokes, {side["plan"]["poses"]} poses, '
           f'{side["plan"]["pen_down_mm"]:.0f} mm pen-down; same as the job: '
@@ -221,7 +261,7 @@ def main(argv=None):
                'targets_s': TARGETS, 'robot_drawing_time_s': robot_s,
                'robot_time_target_s': ROBOT_TIME_TARGET_S,
                'published_portrait_robots_s': PUBLISHED_ROBOTS_S,
-               'twin_real_time_factor_while_drawing': sim_rtf,
+               **twin,
                'plan': last.get('plan'), 'fidelity_vs_plan': last.get('fidelity_vs_plan'),
                'fidelity_vs_edges': last.get('fidelity_vs_edges'),
                'paper8_cost': last.get('paper8_cost'),

@@ -18,7 +18,9 @@ What each limit costs, the same workloads side by side:
     No robot does better: it is the ink of a perfect servo at the real resolution;
   * what-ifs, each one change to the twin and none of them a robot: `no quantisation`
     (servo goals unrounded), `no pen friction`, `ink tolerance 3 mm` (a pen that keeps
-    contact over 3 mm of hand height, as a spring-loaded one would);
+    contact over 3 mm of hand height, as a spring-loaded one would), `compliance slope 32`
+    (the servos' factory slope: half the stiffness of betty.yaml's 16), `pen friction 1.0`
+    (the board's, which MuJoCo takes when the pen geom has no priority);
   * the rings again with ik_node's `pen_speed_m_s` at 20 and 10 mm/s (default 50): the
     servos' lag (about 45 ms) against the time a small ring takes.
 Prints tables and writes the JSON.
@@ -136,8 +138,20 @@ def _tolerant(twin: Twin) -> None:
     twin.ink_tolerance_m = 0.003
 
 
+def _board_friction(twin: Twin) -> None:
+    # without the pen's priority MuJoCo takes the larger friction of the two: the board's 1.0
+    twin.model.geom_priority[twin.pen_geom] = 0
+
+
+def _factory_slope(twin: Twin) -> None:
+    # compliance slope 32 units (the servos' factory value; betty.yaml has 16): kp halved
+    twin.model.actuator_gainprm[twin.act_ids, 0] /= 2.0
+    twin.model.actuator_biasprm[twin.act_ids, 1] /= 2.0
+
+
 VARIANTS = {'twin': None, 'no quantisation': _unquantised, 'no pen friction': _frictionless,
-            'ink tolerance 3 mm': _tolerant}
+            'ink tolerance 3 mm': _tolerant, 'compliance slope 32': _factory_slope,
+            'pen friction 1.0': _board_friction}
 
 
 def draw_twin(traj, protocol: str, variant=None) -> tuple:

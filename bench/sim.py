@@ -77,14 +77,15 @@ def chamfer_mm(drawn, target, px_per_mm):
     return float(0.5 * (dt[drawn].mean() + dd[target].mean()) / px_per_mm)
 
 
-def plain_mj_step(seconds: float) -> float:
+def plain_mj_step(seconds: float) -> tuple:
+    """-> real-time factors of plain mj_step over `seconds`: (by wall, by CPU time)."""
     m = mjcf.load_model()
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, m.key('home').id)
     n = int(round(seconds / m.opt.timestep))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     mujoco.mj_step(m, d, nstep=n)
-    return d.time / (time.perf_counter() - t0)
+    return d.time / (time.perf_counter() - t0), d.time / (time.process_time() - c0)
 
 
 def make_twin(kind: str, protocol: str = 'full10') -> Twin:
@@ -103,12 +104,18 @@ def make_twin(kind: str, protocol: str = 'full10') -> Twin:
 
 
 def play(twin: Twin, traj) -> tuple:
-    """Run the whole trajectory to done; -> (sim s, wall s)."""
+    """Run the whole trajectory to done; -> (sim s, wall s, CPU s of this process)."""
     twin.on_trajectory(list(traj.joint_names), traj.t_s, traj.q_rad, traj.qd_rad_s)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     while not twin.progress()['done']:
         twin.advance(0.02)           # sim_node's chunk at 50 Hz joint states
-    return twin.time_s, time.perf_counter() - t0
+    return twin.time_s, time.perf_counter() - t0, time.process_time() - c0
+
+
+def cpu_s(pid: int) -> float:
+    """CPU seconds (user + system) process `pid` has used so far (Linux /proc)."""
+    fields = pathlib.Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def run_node(traj, out_dir: pathlib.Path) -> dict:
@@ -154,12 +161,13 @@ def run_node(traj, out_dir: pathlib.Path) -> dict:
             msg.points.append(JointTrajectoryPoint(
                 positions=q.tolist(), velocities=qd.tolist(),
                 time_from_start=Duration(sec=ns // 10**9, nanosec=ns % 10**9)))
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), cpu_s(proc.pid)
         pub.publish(msg)
         deadline = time.monotonic() + 300
         while state.get('done') != 'true' and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.05)
         result['trajectory_wall_s'] = time.perf_counter() - t0
+        result['trajectory_node_cpu_s'] = cpu_s(proc.pid) - c0
         result['done'] = state.get('done') == 'true'
         result['sim_time_s'] = float(state.get('sim_time_s', 'nan'))
         cli = node.create_client(Trigger, '/sim_node/save')
@@ -199,20 +207,25 @@ def main(argv=None) -> int:
     traj = trajectory.plan(path)
     dur = traj.duration_s
 
-    rows = {}
-    rtf = [plain_mj_step(dur) for _ in range(args.repeats)]
-    rows['plain mj_step (anchor)'] = {'rtf': rtf}
-    for kind, label in (('physics', 'twin, physics only'), ('ink', 'twin, ink + contacts'),
-                        ('full', 'twin, ink + contacts + kernel model')):
-        rtf, walls = [], []
-        for _ in range(args.repeats):
+    labels = {'anchor': 'plain mj_step (anchor)', 'physics': 'twin, physics only',
+              'ink': 'twin, ink + contacts', 'full': 'twin, ink + contacts + kernel model'}
+    rows = {label: {'rtf': [], 'rtf_cpu': [], 'wall_s': []} for label in labels.values()}
+    for _ in range(args.repeats):     # the kinds in turn, so a load change hits each alike
+        for kind, label in labels.items():
+            r = rows[label]
+            if kind == 'anchor':
+                wall_x, cpu_x = plain_mj_step(dur)
+                r['rtf'].append(wall_x)
+                r['rtf_cpu'].append(cpu_x)
+                continue
             tw = make_twin(kind)
-            sim_s, wall_s = play(tw, traj)
-            rtf.append(sim_s / wall_s)
-            walls.append(wall_s)
-        rows[label] = {'rtf': rtf, 'wall_s': walls, 'sim_s': sim_s}
-        if kind == 'full':
-            full_twin = tw
+            sim_s, wall_s, cpu_used_s = play(tw, traj)
+            r['rtf'].append(sim_s / wall_s)
+            r['rtf_cpu'].append(sim_s / cpu_used_s)
+            r['wall_s'].append(wall_s)
+            r['sim_s'] = sim_s
+            if kind == 'full':
+                full_twin = tw
 
     target = Sheet(sheet.origin_torso_m, sheet.width_mm, sheet.height_mm, sheet.px_per_mm)
     target.strokes = list(strokes_mm)
@@ -233,10 +246,16 @@ def main(argv=None) -> int:
 
     print(f'Twin real-time factor, one core (cpu {cpu}), load {load:.2f}; workload: '
           f'{len(path)} poses, {args.strokes} strokes, {dur:.1f} s of robot time')
-    print(f'{"":40s} {"best x":>8s} {"median x":>9s} {"wall s":>8s}')
+    anchor_cpu = statistics.median(rows[labels['anchor']]['rtf_cpu'])
+    print(f'{"":40s} {"best x":>8s} {"median x":>9s} {"wall s":>8s} {"CPU x":>7s} '
+          f'{"/ anchor":>9s}')
     for label, r in rows.items():
-        wall = f'{min(r["wall_s"]):8.2f}' if 'wall_s' in r else f'{"":8s}'
-        print(f'{label:40s} {max(r["rtf"]):8.1f} {statistics.median(r["rtf"]):9.1f} {wall}')
+        wall = f'{min(r["wall_s"]):8.2f}' if r['wall_s'] else f'{"":8s}'
+        cpu_x = statistics.median(r['rtf_cpu'])
+        r['over_anchor_cpu'] = cpu_x / anchor_cpu
+        print(f'{label:40s} {max(r["rtf"]):8.1f} {statistics.median(r["rtf"]):9.1f} {wall} '
+              f'{cpu_x:7.1f} {cpu_x / anchor_cpu:9.3f}')
+    print('CPU x: simulated s per CPU s of this process (median); / anchor: of the anchor\'s')
     best_full = max(rows['twin, ink + contacts + kernel model']['rtf'])
     print(f'target >= {TARGET_RTF:.0f}x: {"met" if best_full >= TARGET_RTF else "NOT met"}')
     print(f'ink vs planned path, chamfer: full10 {fidelity["full10"]:.3f} mm, '
@@ -250,7 +269,10 @@ def main(argv=None) -> int:
     if node:
         print(f'sim_node path: startup {node["startup_s"]:.1f} s, trajectory '
               f'{node["trajectory_wall_s"]:.1f} s wall for {node["sim_time_s"]:.1f} s sim, '
-              f'~/save {node["save_wall_s"]:.1f} s, exit code {node["node_exit_code"]}')
+              f'~/save {node["save_wall_s"]:.1f} s, exit code {node["node_exit_code"]}; '
+              f'the node used {node["trajectory_node_cpu_s"]:.2f} CPU s for the trajectory '
+              f'({node["sim_time_s"] / max(node["trajectory_node_cpu_s"], 1e-9):.1f} sim s '
+              f'per CPU s)')
 
     out = {
         'host': platform.node(), 'cpu': cpu, 'load_avg_1min': load,
@@ -258,8 +280,9 @@ def main(argv=None) -> int:
         'workload': {'poses': len(path), 'strokes': args.strokes,
                      'robot_time_s': dur, 'pen_down_length_m': traj.pen_down_length_m},
         'real_time_factor': {k: {'best': max(v['rtf']), 'median': statistics.median(v['rtf']),
-                                 'runs': v['rtf'], **({'wall_s': v['wall_s']}
-                                                      if 'wall_s' in v else {})}
+                                 'runs': v['rtf'], 'wall_s': v['wall_s'],
+                                 'by_cpu_median': statistics.median(v['rtf_cpu']),
+                                 'by_cpu_over_anchor': v['over_anchor_cpu']}
                              for k, v in rows.items()},
         'target_rtf': TARGET_RTF, 'target_met': best_full >= TARGET_RTF,
         'chamfer_mm': fidelity,

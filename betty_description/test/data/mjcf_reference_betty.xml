@@ -71,7 +71,7 @@
             <geom name="pen_shaft_visual" type="capsule" fromto="0.14 0 0 0.185 0 0" size="0.005" material="pen" class="visual"/>
             <geom name="pen_shaft" type="capsule" fromto="0.14 0 0 0.185 0 0" size="0.005" class="collision"/>
             <geom name="pen_nib_visual" type="cylinder" fromto="0.185 0 0 0.1995 0 0" size="0.0015" material="nib" class="visual"/>
-            <geom name="pen" type="sphere" pos="0.1995 0 0" size="0.0005" mass="0.01" friction="0.2 0.005 0.0001" material="nib" class="pen"/>
+            <geom name="pen" type="sphere" pos="0.1995 0 0" size="0.0005" mass="0.01" friction="0.2 0.005 0.0001" priority="1" material="nib" class="pen"/>
             <site name="r_hand" pos="0.2 0 0" size="0.004" rgba="1 0.2 0.2 1" group="5"/>
           </body>
         </body>

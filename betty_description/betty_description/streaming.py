@@ -55,11 +55,16 @@ class GoalStream:
     the command parameters of betty_description.command_params (CommandSettings).
     """
 
-    def __init__(self, model, goals_q, speed_rad_s: float):
+    def __init__(self, model, goals_q, speed_rad_s: float, frame_table: bool = False):
+        # frame_table: frames come on a fixed clock (the twin's simulated ticks): a running
+        # trajectory's samples for all its frames are taken in one pass at its first frame
+        # (the same numbers to rounding); a frame off that clock is sampled on its own
         self.n = len(model.joint_names)
         self.caps_rad_s = np.asarray(model.max_speeds_rad_s(), dtype=float)
         self.trajectory: Optional[commands.Trajectory] = None
         self.start_s = 0.0
+        self.frame_table = frame_table
+        self._table = None
         self.hold(goals_q, speed_rad_s)
 
     # -- state changes ----------------------------------------------------------------------
@@ -125,7 +130,7 @@ class GoalStream:
         traj = self.trajectory
         if traj is not None and now_s >= self.start_s:
             t = now_s - self.start_s
-            q, need = self._trajectory_need(traj, t, 1.0 / settings.rate_hz)
+            q, need = self._sampled(traj, t, 1.0 / settings.rate_hz)
             j = list(traj.joint_indices)
             self.goals_q[j] = q[j]
             need = need[j]
@@ -150,6 +155,24 @@ class GoalStream:
         if moving.any():
             self.shared_speed_rad_s = float(np.max(self.speeds_rad_s[moving]))
         return finished
+
+    def _sampled(self, traj, t_s: float, frame_s: float) -> tuple:
+        """_trajectory_need at t_s, from the frame table when t_s is one of its frames."""
+        if not self.frame_table:
+            return self._trajectory_need(traj, t_s, frame_s)
+        table = self._table
+        if table is None or table[0] is not traj or table[1] != frame_s:
+            n = int(np.ceil(max(traj.duration_s - t_s, 0.0) / frame_s)) + 2
+            times = t_s + frame_s * np.arange(n)
+            q, qd = traj.samples((times[:, None] + frame_s * np.arange(-2, 2)).reshape(-1))
+            q, qd = q.reshape(n, 4, -1), qd.reshape(n, 4, -1)
+            need = np.maximum(np.max(np.abs(np.diff(q, axis=1)), axis=1) / frame_s,
+                              np.abs(qd[:, 2:]).max(axis=1))
+            table = self._table = (traj, frame_s, t_s, q[:, 2], need)
+        j = int(round((t_s - table[2]) / frame_s))
+        if 0 <= j < len(table[3]) and abs(t_s - (table[2] + frame_s * j)) <= 1e-9:
+            return table[3][j], table[4][j]
+        return self._trajectory_need(traj, t_s, frame_s)
 
     def _trajectory_need(self, traj, t_s: float, frame_s: float) -> tuple:
         """-> (10,) the position of `traj` at t_s [rad], (10,) the speed each joint needs

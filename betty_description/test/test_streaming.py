@@ -169,3 +169,25 @@ def test_under_paper8_a_slow_joint_still_averages_its_own_speed():
         gained = np.abs(pan[a:] - pan[a])
         assert np.all(gained <= 0.1 * (t[a:] - t[a] + FRAME_S) + step_rad + 1e-9)
     assert abs(pan[-1] - pan[0]) == pytest.approx(0.1 * 2.9, abs=step_rad)
+
+
+def test_the_frame_table_streams_what_frame_by_frame_sampling_streams():
+    rng = np.random.default_rng(5)
+    times = np.cumsum(rng.uniform(0.05, 0.2, 20))
+    # back and forth along arm_trajectory's safe line, with velocities (cubic Hermite)
+    ends = HOME[ARM] + rng.uniform(0.0, 1.0, size=(20, 1)) * np.array([0.4, -0.3, -0.5])
+    traj, _ = commands.check_trajectory(M, [NAMES[j] for j in ARM], times, ends,
+                                        np.zeros((20, 3)), HOME)
+    plain, table = (streaming.GoalStream(M, HOME, S.min_speed_rad_s, frame_table=f)
+                    for f in (False, True))
+    for s in (plain, table):
+        s.start_trajectory(traj, 0.37)
+    # frames on the clock (with the drift of a summed time step), then some off it
+    clock = 0.37 + np.cumsum(np.full(int(times[-1] / FRAME_S) + 5, FRAME_S)) - FRAME_S
+    frames = np.sort(np.concatenate([clock, clock[::7] + 0.003]))
+    for now in frames:
+        done = [s.advance(float(now), S) for s in (plain, table)]
+        assert done[0] == done[1]
+        np.testing.assert_allclose(table.goals_q, plain.goals_q, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(table.speeds_rad_s, plain.speeds_rad_s, rtol=0, atol=1e-9)
+    assert table._table is not None and plain._table is None

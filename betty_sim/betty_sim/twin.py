@@ -136,7 +136,8 @@ class Twin:
         mujoco.mj_forward(m, d)
         q = d.qpos[self.qpos_adr].copy()
         # the bridge's goals and per-joint speeds (before encoding)
-        self.stream = streaming.GoalStream(self.robot, q, self.settings.min_speed_rad_s)
+        self.stream = streaming.GoalStream(self.robot, q, self.settings.min_speed_rad_s,
+                                           frame_table=True)   # the ticks are simulated
         self.servo_goal = q.copy()           # what the servos received
         self.servo_speed = np.full(self.n, math.inf)  # Moving Speeds [rad/s] (inf: no limit)
         self.setpoint = q.copy()             # each servo's internal, speed-limited set point

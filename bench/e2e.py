@@ -1,7 +1,7 @@
 """Bench: `betty draw` end to end on the twin, wall time per stage and in total.
 
     .venv/bin/python bench/e2e.py [--image PATH] [--runs 1] [--out bench/results/e2e.json]
-                                  [--against REF] [--stages-only]
+                                  [--against REF] [--stages-only] [--twin-only]
 
 Runs the real main job (every node its own process, MuJoCo twin at real_time_factor 0) and
 reads the stage wall times it records in report.json. Targets (issue 8): photo to
@@ -9,6 +9,11 @@ trajectory ready <= 0.5 s; the whole portrait simulated in <= 30 s wall; robot d
 of the default portrait <= 90 s (published portrait robots: about 80 s to 25 min). The
 anchor for the robot time is that published range; the wall-time targets are ratios of
 this run's own stages, so a loaded machine shows up as a slower run, not a wrong one.
+
+The twin's speed while drawing (robot s / execute wall s) is set beside an anchor measured
+right after each run in this process: plain `mujoco.mj_step` on the twin's scene for 20 s of
+simulated time (real-time factor by wall and by CPU time), so a loaded machine shows as a
+lower anchor too; `--twin-only` stops there (no timing comparison, no recording pairs).
 
 Then the same plan (rebuilt in this process by the job's own pipeline and checked against
 the job's report: strokes, poses, pen-down length) is timed three ways side by side
@@ -256,6 +261,19 @@ def cpu_side_by_side(image, repeats, old_path):
     return results[0], (results[1] if old_path else None)
 
 
+def anchor_rtf(seconds: float = 20.0) -> dict:
+    """Plain mj_step on the twin's scene, control held: real-time factor by wall and CPU."""
+    import mujoco
+
+    from betty_description import mjcf
+    m = mjcf.load_model()
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.key('home').id)
+    t0, c0 = time.perf_counter(), time.process_time()
+    mujoco.mj_step(m, d, nstep=int(round(seconds / m.opt.timestep)))
+    return {'wall': d.time / (time.perf_counter() - t0), 'cpu': d.time / (time.process_time() - c0)}
+
+
 def one_run(image, out, record=True, pythonpath=None):
     import os
     cmd = [str(BETTY), 'draw', '--out', str(out)] + ([str(image)] if image else [])
@@ -293,6 +311,8 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--image', default=None)
     parser.add_argument('--runs', type=int, default=1)
+    parser.add_argument('--twin-only', action='store_true',
+                        help="the runs and the twin's speed only (no timing, no recording)")
     parser.add_argument('--out', default=str(RESULTS))
     parser.add_argument('--against', default=None, metavar='REF',
                         help='also run the photo-to-trajectory packages of git REF, in turns')
@@ -305,7 +325,7 @@ def main(argv=None):
         logging.getLogger().setLevel(logging.ERROR)
         print(json.dumps(node_cpu_s(args.image, args.cpu_repeats)))
         return
-    reports, anchor = [], []
+    reports, anchor, anchors = [], [], []
     with tempfile.TemporaryDirectory() as old_tree:
         old_path = export_packages(args.against, old_tree) if args.against else None
         for k in range(args.runs):
@@ -314,6 +334,7 @@ def main(argv=None):
                 with tempfile.TemporaryDirectory() as tmp:
                     (anchor if path else reports).append(one_run(args.image, tmp,
                                                                  pythonpath=path))
+            anchors.append(anchor_rtf())
     stages = {s: statistics.median(r['stage_wall_s'].get(s, float('nan')) for r in reports)
               for s in STAGES}
     anchor_stages = ({s: statistics.median(r['stage_wall_s'].get(s, float('nan'))
@@ -336,7 +357,26 @@ def main(argv=None):
           f'{"yes" if robot_s <= ROBOT_TIME_TARGET_S else "NO"}'
           f'   (published robots {PUBLISHED_ROBOTS_S[0]:.0f}-{PUBLISHED_ROBOTS_S[1]:.0f} s)')
     sim_rtf = robot_s / stages['execute'] if stages['execute'] else float('nan')
-    print(f'{"twin speed":<22}{sim_rtf:>10.1f}x real time while drawing')
+    per_run = [r['robot_drawing_time_s'] / r['stage_wall_s']['execute'] for r in reports]
+    anchor_wall = statistics.median(a['wall'] for a in anchors)
+    anchor_cpu = statistics.median(a['cpu'] for a in anchors)
+    over_anchor = statistics.median(x / a['wall'] for x, a in zip(per_run, anchors))
+    print(f'{"twin speed":<22}{sim_rtf:>10.1f}x real time while drawing (runs: '
+          + ', '.join(f'{x:.1f}x' for x in per_run) + ')')
+    print(f'{"anchor":<22}{anchor_wall:>10.1f}x plain mj_step after each run (by CPU time '
+          f'{anchor_cpu:.1f}x); twin / anchor {over_anchor:.3f}')
+    twin = {'twin_real_time_factor_while_drawing': sim_rtf, 'runs_real_time_factor': per_run,
+            'anchor_mj_step_real_time_factor': anchors, 'twin_over_anchor': over_anchor}
+    last = reports[-1]
+    if args.twin_only:
+        out = pathlib.Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps({'runs': args.runs, 'stage_wall_s': stages,
+                                   'robot_drawing_time_s': robot_s, **twin,
+                                   'fidelity_vs_plan': last.get('fidelity_vs_plan')},
+                                  indent=2) + '\n')
+        print(f'wrote {out}')
+        return
     cpu_new, cpu_old = cpu_side_by_side(args.image, args.cpu_repeats, old_path_for(args))
     print(f'\nCPU time of the stages\' work (median of {args.cpu_repeats}; '
           f'{cpu_new["poses"]} poses):')
@@ -348,7 +388,6 @@ def main(argv=None):
         if cpu_old:
             line += f'{1e3 * cpu_old[key]:>14.1f}{value / cpu_old[key]:>8.2f}'
         print(line)
-    last = reports[-1]
     summary = {'runs': args.runs, 'image': last['image'], 'stage_wall_s': stages,
                'stage_wall_s_each_run': [r['stage_wall_s'] for r in reports],
                'against': args.against, 'against_stage_wall_s': anchor_stages,
@@ -356,8 +395,7 @@ def main(argv=None):
                'cpu_repeats': args.cpu_repeats,
                'against_stage_wall_s_each_run': [r['stage_wall_s'] for r in anchor],
                'targets_s': TARGETS, 'robot_drawing_time_s': robot_s,
-               'twin_real_time_factor_while_drawing': sim_rtf,
-               'plan': last.get('plan')}
+               'plan': last.get('plan'), **twin}
     if args.stages_only:
         _write(args.out, summary)
         return

@@ -35,6 +35,7 @@ setup(
         'console_scripts': [
             'betty = betty_bringup.cli:main',
             'recorder_node = betty_bringup.recorder_node:main',
+            'live_view_node = betty_bringup.live_view_node:main',
         ],
     },
 )

@@ -6,6 +6,7 @@ import json
 import os
 import pathlib
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -13,6 +14,9 @@ import time
 import pytest
 
 from betty_vision import data as vision_data
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from foxglove_client import ViewClient  # noqa: E402
 
 BETTY = pathlib.Path(sys.prefix) / 'bin' / 'betty'
 FACES = ['default_face.png', 'grace_hopper.jpg']
@@ -25,10 +29,27 @@ def betty_draw(*args, timeout_s=600):
                           text=True, timeout=timeout_s)
 
 
+VIEWS = {}          # out folder -> (client that reads, client that stalls) of its live view
+STALL_AFTER = ('/tf', '/betty/face_image')
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
 @pytest.fixture(scope='module', params=FACES)
 def drawn(request, tmp_path_factory):
+    """The job with its live view (--view), watched by two WebSocket clients."""
     out = tmp_path_factory.mktemp(pathlib.Path(request.param).stem)
-    result = betty_draw(vision_data.path(request.param), '--out', out)
+    port = free_port()
+    clients = (ViewClient(port).start(), ViewClient(port, stall_after=STALL_AFTER).start())
+    result = betty_draw(vision_data.path(request.param), '--out', out, '--view',
+                        '--view-port', port)
+    for client in clients:
+        client.stop()
+    VIEWS[out] = clients
     return result, out
 
 
@@ -107,6 +128,38 @@ def test_the_run_is_recorded_as_rosbag2_writes_it(drawn):
     # /joint_states spans the drawing (the twin's sim time)
     end = trajectory.points[-1].time_from_start
     assert max(stamps) - min(stamps) >= end.sec + 1e-9 * end.nanosec
+
+
+LIVE_VIEW_CHANNELS = {
+    '/robot_description': 'std_msgs/msg/String', '/tf': 'foxglove.FrameTransforms',
+    '/betty/face_image': 'foxglove.RawImage', '/betty/face_edges': 'foxglove.RawImage',
+    '/betty/sheet_image': 'foxglove.RawImage', '/betty/scene': 'foxglove.SceneUpdate',
+    '/diagnostics': 'foxglove.Log'}
+
+
+def test_the_live_view_serves_every_channel_to_a_websocket_client(drawn):
+    """--view: a Foxglove WebSocket client subscribes to every channel advertised and gets
+    messages on each; the URDF is the twin's; a stalled second client holds up nothing."""
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import String
+    result, out = drawn
+    assert result.returncode == 0, result.stderr[-3000:]
+    good, stalled = VIEWS[out]
+    report = json.loads((out / 'report.json').read_text())
+    assert report['live_view'].startswith('ws://localhost:') and report['live_view'] in \
+        result.stderr
+    assert good.error is None and good.server_info['name'] == 'betty', good.error
+    advertised = {c['topic']: c['schemaName'] for c in good.channels.values()}
+    assert advertised == LIVE_VIEW_CHANNELS
+    assert all(good.counts.get(topic, 0) >= 1 for topic in advertised), good.counts
+    assert good.counts['/tf'] > 50 and good.counts['/diagnostics'] > 5, good.counts
+    urdf = deserialize_message(good.first['/robot_description'], String).data
+    assert '<robot name="betty">' in urdf and 'r_pen_tip' in urdf
+    # the stalled client read nothing after subscribing: the other one kept getting the
+    # joint transforms to the end of the drawing, and the node stopped cleanly in time
+    assert stalled.stalled and stalled.error is None
+    assert good.last_s['/tf'] - good.last_s['/betty/face_image'] > 2.0
+    assert report['node_exit_codes']['live_view_node'] == 0
 
 
 def betty_replay(*args, timeout_s=600):

@@ -29,6 +29,7 @@ def running_graph(tmp_path_factory):
         'bridge_node': {'port': str(tmp / 'no-such-tty')},
         'sim_node': {'real_time_factor': 1.0},
         'recorder_node': {'path': str(tmp / 'run.mcap')},
+        'live_view_node': {'port': 0},            # any free port: other sessions may run
     }
     procs = [graph.NodeProcess(pkg, name, params=params.get(name), log_dir=tmp)
              for name, pkg in graph.NODES.items()]

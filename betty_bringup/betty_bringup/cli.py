@@ -2,6 +2,7 @@
 
     betty draw [IMAGE|FOLDER] [--out DIR] [--face N] [--style S] [--detail D] [--plan-only]
                [--robot --port PORT] [--protocol full10|paper8] [--use-running NODES]
+               [--view [--view-port 8765]]   (draw, drum, track: live view in Foxglove)
     betty track [PHOTO] [--out DIR] [--duration-s S] [--rate-hz HZ]   (visual servoing)
     betty drum PATTERN [--out DIR] [--robot --port PORT]   (drumming, paper 4.4)
     betty replay RUN.mcap [--rate R] [--draw --out DIR]     (a recording played back)
@@ -78,6 +79,13 @@ def build_parser() -> argparse.ArgumentParser:
     for name in ('draw', 'drum', 'track'):          # the twin's jobs: sim_node viewer:=true
         sub.choices[name].add_argument('--viewer', action='store_true',
                                        help="MuJoCo's viewer on the twin (needs a display)")
+        sub.choices[name].add_argument(
+            '--view', action='store_true',
+            help='live view: a Foxglove WebSocket server on ws://localhost:PORT (robot, '
+                 'photo, line art, plan, ink, diagnostics) for the Foxglove app')
+        sub.choices[name].add_argument('--view-port', type=_port, default=8765,
+                                       dest='view_port', metavar='PORT',
+                                       help='--view: the TCP port on localhost (default 8765)')
     return parser
 
 
@@ -91,6 +99,16 @@ def _node_list(text: str) -> tuple:
         raise argparse.ArgumentTypeError(f'nodes of the drawing graph: {", ".join(RUNNABLE)}; '
                                          f'got {text!r}')
     return names
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 1 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f'a TCP port 1..65535, got {text!r}')
+    return value
 
 
 def _whole_number(text: str) -> int:

@@ -294,8 +294,7 @@ def run_one(args, image_path) -> tuple:
                        lambda: DrawWatcher(hardware, plan_only, camera, remote_sheet), body,
                        progress, before_start=middleware.configure_large_images,
                        domain_id=domain_id,
-                       record=getattr(args, 'record', True),
-                       record_image_rate_hz=getattr(args, 'record_image_rate_hz', 2.0))
+                       **job.observer_options(args))
 
 
 def _node_specs(args, out, hardware, image_path=None) -> list:
@@ -491,8 +490,8 @@ def _stage_start(r):
                           and w.face_pub.get_subscription_count() > 0
                           and w.edges_sub.get_publisher_count() > 0
                           and w.path_sub.get_publisher_count() > 1    # the planner and this job
-                          and (not getattr(args, 'record', True) or not job.endpoints_missing(
-                              w, [('/betty/face_image', 'sub', 'recorder_node')])),
+                          and not job.endpoints_missing(w, [
+                              ('/betty/face_image', 'sub', n) for n in job.observer_names(args)]),
                           args.start_timeout_s, procs):
         missing = w.endpoints_missing() or ['/betty/face_image match']
         running = tuple(getattr(args, 'use_running', ()) or ())

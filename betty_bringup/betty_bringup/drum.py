@@ -176,8 +176,7 @@ def run(args) -> tuple:
                        lambda w, procs: _play(args, w, procs, pattern_path, out, result,
                                               progress), progress,
                        domain_id=getattr(args, 'ros_domain_id', None),
-                       record=getattr(args, 'record', True),
-                       record_image_rate_hz=getattr(args, 'record_image_rate_hz', 2.0))
+                       **job.observer_options(args))
 
 
 def _play(args, w, procs, pattern_path, out, result, progress):

@@ -24,6 +24,7 @@ NODES = {
     'bridge_node': 'betty_bridge',
     'sim_node': 'betty_sim',
     'recorder_node': 'betty_bringup',     # every topic into an MCAP file (betty_bringup.recording)
+    'live_view_node': 'betty_bringup',    # the graph in the Foxglove app (betty_bringup.live_view)
 }
 
 

@@ -169,6 +169,38 @@ def writable_folder_problem(out) -> str:
 RECORDING = 'run.mcap'
 RECORD_IMAGE_RATE_HZ = 2.0   # camera-size images in the recording, each topic [Hz]
 RECORDER_WAIT_S = 30.0
+VIEW_PORT = 8765             # the live view's WebSocket port (Foxglove's default)
+
+
+def observer_options(args) -> dict:
+    """run_job's recording and live-view arguments from a job's command line."""
+    return {'record': getattr(args, 'record', True),
+            'record_image_rate_hz': getattr(args, 'record_image_rate_hz', RECORD_IMAGE_RATE_HZ),
+            'view_port': getattr(args, 'view_port', VIEW_PORT) if getattr(args, 'view', False)
+            else None}
+
+
+def observers(record: bool, view_port) -> list:
+    """The nodes that only watch the graph (recorder_node, live_view_node), by name."""
+    return (['recorder_node'] if record else []) + (
+        ['live_view_node'] if view_port is not None else [])
+
+
+def observer_names(args) -> list:
+    options = observer_options(args)
+    return observers(options['record'], options['view_port'])
+
+
+def port_problem(port: int, host: str = '127.0.0.1') -> str:
+    """'' if a server can listen on host:port now, else the one-line reason."""
+    import socket
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        try:
+            s.bind((host, int(port)))
+        except OSError as exc:
+            return (f'--view-port {port}: cannot listen on {host}:{port} ({exc.strerror}); '
+                    'is another live view running? choose another port')
+    return ''
 DOMAIN_RANGE = range(150, 231)     # DDS domains the jobs pick from (0-232 are valid)
 
 
@@ -219,7 +251,7 @@ def _on_sigterm(signum, frame):
 def run_job(name: str, out, report: dict, report_file: str, stale, node_specs, make_watcher,
             body, progress: Progress | None = None, before_start=None,
             domain_id=None, record: bool = True,
-            record_image_rate_hz: float = RECORD_IMAGE_RATE_HZ) -> tuple:
+            record_image_rate_hz: float = RECORD_IMAGE_RATE_HZ, view_port=None) -> tuple:
     """The skeleton of every `betty` job; -> (exit code, one-line reason).
 
     name: 'draw', 'drum' or 'track' (the exit-code reasons, rep.exit_reason);
@@ -231,8 +263,9 @@ def run_job(name: str, out, report: dict, report_file: str, stale, node_specs, m
     is stopped, and `report` (with exit, node exit codes, wall time) is written to
     out/report_file, whatever happened. The job's graph runs in a ROS domain of its own
     (`claim_domain`; `domain_id` to choose it), so concurrent jobs never see each other.
-    record: recorder_node (started first) writes every topic into out/run.mcap; the body
-    starts once it has subscribed to /joint_states (or after RECORDER_WAIT_S, with a WARN).
+    record: recorder_node (started first) writes every topic into out/run.mcap; view_port:
+    live_view_node serves the graph to the Foxglove app on ws://localhost:view_port. The body
+    starts once these have subscribed to /joint_states (or after RECORDER_WAIT_S, a WARN).
     """
     import os
     import signal
@@ -249,6 +282,15 @@ def run_job(name: str, out, report: dict, report_file: str, stale, node_specs, m
         ] + list(node_specs)
         stale = (*stale, RECORDING)
         report['recording'] = str(out / RECORDING)
+    if view_port is not None:
+        problem = port_problem(view_port)
+        if problem:
+            return rep.EXIT_BAD_ARGUMENTS, problem
+        node_specs = [('betty_bringup', 'live_view_node', {'port': int(view_port)})
+                      ] + list(node_specs)
+        report['live_view'] = f'ws://localhost:{int(view_port)}'
+        print(f'betty {name}: live view on {report["live_view"]} (Foxglove app: Open '
+              'connection, Foxglove WebSocket)', file=sys.stderr)
     for stale_name in stale:
         (out / stale_name).unlink(missing_ok=True)
     if before_start is not None:
@@ -271,10 +313,12 @@ def run_job(name: str, out, report: dict, report_file: str, stale, node_specs, m
             p.start()
         rclpy.init()
         watcher = make_watcher()
-        if record and not spin_until(watcher, lambda: not endpoints_missing(
-                watcher, [('/joint_states', 'sub', 'recorder_node')]), RECORDER_WAIT_S, procs):
-            print(f'betty {name}: WARN recorder_node has not subscribed to /joint_states '
-                  f'after {RECORDER_WAIT_S:g} s; the recording may miss the start', file=sys.stderr)
+        watching = [('/joint_states', 'sub', n) for n in observers(record, view_port)]
+        if watching and not spin_until(watcher, lambda: not endpoints_missing(
+                watcher, watching), RECORDER_WAIT_S, procs):
+            print(f'betty {name}: WARN {", ".join(endpoints_missing(watcher, watching))} not '
+                  f'seen after {RECORDER_WAIT_S:g} s; the recording or the live view may miss '
+                  'the start', file=sys.stderr)
         code, reason = body(watcher, procs)
     except StageFailed as exc:
         code, reason = exc.code, str(exc)

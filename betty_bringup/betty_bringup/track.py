@@ -78,8 +78,7 @@ def run(args) -> tuple:
                        lambda w, procs: _follow(args, w, procs, out, report, t0),
                        before_start=middleware.configure_large_images,
                        domain_id=getattr(args, 'ros_domain_id', None),
-                       record=getattr(args, 'record', True),
-                       record_image_rate_hz=getattr(args, 'record_image_rate_hz', 2.0))
+                       **job.observer_options(args))
 
 
 def _make_watcher(args):

@@ -191,3 +191,33 @@ def test_run_job_refuses_an_output_folder_it_cannot_make(tmp_path):
     blocker.write_text('x')
     code, reason = job.run_job('drum', blocker / 'sub', {}, 'r.json', [], [], None, None)
     assert code == rep.EXIT_BAD_ARGUMENTS and 'cannot write to --out' in reason
+
+
+def test_a_live_view_port_in_use_exits_2_before_any_node_starts(tmp_path):
+    import socket
+    with socket.socket() as busy:
+        busy.bind(('127.0.0.1', 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        assert 'another live view' in job.port_problem(port)
+        code, reason = job.run_job('draw', tmp_path, {}, 'r.json', [], [], None, None,
+                                   view_port=port)
+    assert code == rep.EXIT_BAD_ARGUMENTS and f'--view-port {port}' in reason
+    assert not (tmp_path / 'logs').exists()
+    assert job.port_problem(port) == ''                         # free again
+
+
+@pytest.mark.parametrize('command', [['draw'], ['drum', 'p.txt'], ['track']])
+def test_view_flags_choose_the_live_view_and_its_port(command):
+    from betty_bringup import cli
+    parser = cli.build_parser()
+    plain = job.observer_options(parser.parse_args(command))
+    assert plain == {'record': True, 'record_image_rate_hz': 2.0, 'view_port': None}
+    viewed = job.observer_options(parser.parse_args(command + ['--view', '--no-record']))
+    assert viewed['view_port'] == job.VIEW_PORT and viewed['record'] is False
+    assert job.observer_names(parser.parse_args(command + ['--view', '--view-port', '9000'])) \
+        == ['recorder_node', 'live_view_node']
+    assert job.observer_options(parser.parse_args(
+        command + ['--view', '--view-port', '9000']))['view_port'] == 9000
+    with pytest.raises(SystemExit):
+        parser.parse_args(command + ['--view-port', '0'])

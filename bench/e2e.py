@@ -16,6 +16,11 @@ the job's report: strokes, poses, pen-down length) is timed three ways side by s
 the defaults of before (`profile='junction'`, 0.5 m/s^2, 4 rad/s^2), and toppra 0.6 (TOPP-RA)
 on the very same samples with the same joint speed and acceleration limits and the pen-tip
 speed and acceleration along the path, each stretch between two rests on its own.
+
+Last, what the recording costs (issue 19: <= 1.10 x): the job with its recording and with
+`--no-record`, in pairs of alternating order: the median wall times, their ratio, the size of
+run.mcap, and the CPU seconds of every process of the job (sampled from /proc), which a
+loaded machine blurs less than the wall time.
 """
 from __future__ import annotations
 
@@ -23,6 +28,7 @@ import argparse
 import dataclasses
 import json
 import logging
+import os
 import pathlib
 import statistics
 import subprocess
@@ -41,6 +47,7 @@ ROBOT_TIME_TARGET_S = 90.0
 PUBLISHED_ROBOTS_S = (80.0, 25 * 60.0)
 FAST_TARGET_S = 42.0            # issue 18: the default portrait's plan, robot time
 FAST_TARGET_RATIO = 0.6         # of the old timing of the same plan
+RECORDING_TARGET_RATIO = 1.10   # issue 19: the job's wall time with its recording / without
 
 
 def default_plan_points(image):
@@ -143,32 +150,79 @@ def timing_side_by_side(image, report_plan):
             'target_s': FAST_TARGET_S, 'target_ratio': FAST_TARGET_RATIO}
 
 
+def _cpu_s_by_node(pid: int, seen: dict) -> None:
+    """Add the CPU seconds (user + system) so far of `pid` and its descendants to `seen`,
+    {pid: (name, cpu_s)}; a node's name is its executable (recorder_node, sim_node, ...)."""
+    tick_hz = os.sysconf('SC_CLK_TCK')
+    todo = [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            fields = pathlib.Path(f'/proc/{p}/stat').read_text().rsplit(')', 1)[1].split()
+            for task in pathlib.Path(f'/proc/{p}/task').iterdir():
+                todo += [int(c) for c in (task / 'children').read_text().split()]
+            name = seen.get(p, (None, 0))[0]
+            if name is None:
+                args = pathlib.Path(f'/proc/{p}/cmdline').read_bytes().split(b'\0')
+                exe = next((a for a in args if b'/lib/betty_' in a or a.endswith(b'/betty')),
+                           args[0])
+                name = os.path.basename(exe.decode())
+        except (OSError, ValueError, IndexError):
+            continue                                     # gone meanwhile
+        seen[p] = (name, (int(fields[11]) + int(fields[12])) / tick_hz)
+
+
 def one_run(image, out, record=True):
+    """One `betty draw` -> its report, with the run.mcap size and the CPU seconds of each
+    process of the job (sampled every 0.2 s: a node's last 0.2 s may be missed)."""
     cmd = [str(BETTY), 'draw', '--out', str(out)] + ([str(image)] if image else [])
     cmd += [] if record else ['--no-record']
-    result = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    seen = {}
+    with tempfile.TemporaryFile('w+') as err:
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, text=True)
+        deadline = time.monotonic() + 900
+        while proc.poll() is None and time.monotonic() < deadline:
+            _cpu_s_by_node(proc.pid, seen)
+            time.sleep(0.2)
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+        err.seek(0)
+        stderr = err.read()
     report = json.loads((pathlib.Path(out) / 'report.json').read_text())
-    if result.returncode != 0:
-        raise SystemExit(f'betty draw failed ({result.returncode}): {result.stderr[-2000:]}')
+    if proc.returncode != 0:
+        raise SystemExit(f'betty draw failed ({proc.returncode}): {stderr[-2000:]}')
     mcap = pathlib.Path(out) / 'run.mcap'
     report['_mcap_bytes'] = mcap.stat().st_size if mcap.is_file() else 0
+    cpu = {}
+    for name, cpu_s in seen.values():
+        cpu[name] = cpu.get(name, 0.0) + cpu_s
+    report['_cpu_s'] = cpu
     return report
 
 
 def recording_cost(image, pairs):
     """The job's wall time with and without the recording, in pairs (order alternating)."""
     walls = {True: [], False: []}
+    cpu = {True: [], False: []}
     size = 0
     for k in range(pairs):
         for record in ((True, False) if k % 2 == 0 else (False, True)):
             with tempfile.TemporaryDirectory() as tmp:
                 r = one_run(image, tmp, record)
                 walls[record].append(r['wall_s'])
+                cpu[record].append(r['_cpu_s'])
                 size = max(size, r['_mcap_bytes'])
     with_s, without_s = statistics.median(walls[True]), statistics.median(walls[False])
+    recorder_s = statistics.median(c.get('recorder_node', 0.0) for c in cpu[True])
+    total_with_s = statistics.median(sum(c.values()) for c in cpu[True])
+    total_without_s = statistics.median(sum(c.values()) for c in cpu[False])
     return {'pairs': pairs, 'with_recording_wall_s': with_s,
             'without_recording_wall_s': without_s, 'ratio': with_s / without_s,
-            'run_mcap_bytes': size}
+            'run_mcap_bytes': size, 'walls_s': {'with': walls[True], 'without': walls[False]},
+            'recorder_cpu_s': recorder_s, 'job_cpu_s_with': total_with_s,
+            'job_cpu_s_without': total_without_s, 'cpu_ratio': total_with_s / total_without_s,
+            'cpu_s_by_process': {'with': cpu[True], 'without': cpu[False]}}
 
 
 def main(argv=None):
@@ -215,7 +269,12 @@ def main(argv=None):
     cost = recording_cost(args.image, max(1, args.runs))
     print(f'\nrecording (run.mcap, {cost["run_mcap_bytes"] / 1e6:.1f} MB): job wall '
           f'{cost["with_recording_wall_s"]:.1f} s with, {cost["without_recording_wall_s"]:.1f} s'
-          f' without (--no-record): {cost["ratio"]:.2f}x, median of {cost["pairs"]} pair(s)')
+          f' without (--no-record): {cost["ratio"]:.2f}x, median of {cost["pairs"]} pair(s) '
+          f'(target <= {RECORDING_TARGET_RATIO:.2f}: '
+          f'{"met" if cost["ratio"] <= RECORDING_TARGET_RATIO else "NOT MET"})')
+    print(f'  CPU of the whole job: {cost["job_cpu_s_with"]:.1f} s with, '
+          f'{cost["job_cpu_s_without"]:.1f} s without ({cost["cpu_ratio"]:.2f}x); '
+          f'recorder_node itself {cost["recorder_cpu_s"]:.2f} s (start-up included)')
     summary = {'runs': args.runs, 'image': last['image'], 'stage_wall_s': stages,
                'recording_cost': cost,
                'targets_s': TARGETS, 'robot_drawing_time_s': robot_s,

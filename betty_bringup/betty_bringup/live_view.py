@@ -41,7 +41,7 @@ import numpy as np
 ROOT_FRAME = 'torso'
 DIAGNOSTIC_LEVELS = {0: 'Info', 1: 'Warning', 2: 'Error', 3: 'Warning'}   # OK WARN ERROR STALE
 PEN_DOWN_RGBA = (0.05, 0.05, 0.05, 1.0)
-PEN_UP_RGBA = (0.2, 0.5, 1.0, 0.6)
+PEN_UP_RGBA = (0.2, 0.5, 1.0, 0.35)
 BOARD_RGBA = (0.93, 0.9, 0.82, 1.0)
 AREA_RGBA = (0.9, 0.3, 0.1, 1.0)
 

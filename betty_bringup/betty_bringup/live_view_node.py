@@ -60,6 +60,7 @@ LATCHED = ('/robot_description', '/betty/face_image', '/betty/face_edges',
            '/betty/sheet_image', '/betty/scene')
 SCENE = '/betty/scene'
 STRING_SCHEMA = b'string data\n'
+STOP_WAIT_S = 1.0              # for the clients to take the server's close, at most
 
 
 def _check(name, value):
@@ -231,7 +232,14 @@ class LiveViewNode(Node):
                   stamp_ns)
 
     def destroy_node(self):
-        self.server.stop()
+        # server.stop() waits until every client has taken its close frame, which a stalled
+        # client never does: wait a moment only, the process exit ends the server anyway
+        stopping = threading.Thread(target=self.server.stop, daemon=True)
+        stopping.start()
+        stopping.join(STOP_WAIT_S)
+        if stopping.is_alive():
+            self.get_logger().warn(f'a client did not take the close within {STOP_WAIT_S} s; '
+                                   'the server is dropped with the process')
         return super().destroy_node()
 
 

@@ -161,12 +161,11 @@ def _cpu_s_by_node(pid: int, seen: dict) -> None:
             fields = pathlib.Path(f'/proc/{p}/stat').read_text().rsplit(')', 1)[1].split()
             for task in pathlib.Path(f'/proc/{p}/task').iterdir():
                 todo += [int(c) for c in (task / 'children').read_text().split()]
-            name = seen.get(p, (None, 0))[0]
-            if name is None:
-                args = pathlib.Path(f'/proc/{p}/cmdline').read_bytes().split(b'\0')
-                exe = next((a for a in args if b'/lib/betty_' in a or a.endswith(b'/betty')),
-                           args[0])
-                name = os.path.basename(exe.decode())
+            args = pathlib.Path(f'/proc/{p}/cmdline').read_bytes().split(b'\0')
+            exe = next((a for a in args if b'/lib/betty_' in a or a.endswith(b'/betty')),
+                       args[0])
+            # read each time (a node's fork is renamed by its exec), kept once it has exited
+            name = os.path.basename(exe.decode()) or seen.get(p, ('', 0))[0]
         except (OSError, ValueError, IndexError):
             continue                                     # gone meanwhile
         seen[p] = (name, (int(fields[11]) + int(fields[12])) / tick_hz)
@@ -205,6 +204,7 @@ def recording_cost(image, pairs):
     """The job's wall time with and without the recording, in pairs (order alternating)."""
     walls = {True: [], False: []}
     cpu = {True: [], False: []}
+    stages = {True: [], False: []}
     size = 0
     for k in range(pairs):
         for record in ((True, False) if k % 2 == 0 else (False, True)):
@@ -212,6 +212,7 @@ def recording_cost(image, pairs):
                 r = one_run(image, tmp, record)
                 walls[record].append(r['wall_s'])
                 cpu[record].append(r['_cpu_s'])
+                stages[record].append(r['stage_wall_s'])
                 size = max(size, r['_mcap_bytes'])
     with_s, without_s = statistics.median(walls[True]), statistics.median(walls[False])
     recorder_s = statistics.median(c.get('recorder_node', 0.0) for c in cpu[True])
@@ -222,7 +223,8 @@ def recording_cost(image, pairs):
             'run_mcap_bytes': size, 'walls_s': {'with': walls[True], 'without': walls[False]},
             'recorder_cpu_s': recorder_s, 'job_cpu_s_with': total_with_s,
             'job_cpu_s_without': total_without_s, 'cpu_ratio': total_with_s / total_without_s,
-            'cpu_s_by_process': {'with': cpu[True], 'without': cpu[False]}}
+            'cpu_s_by_process': {'with': cpu[True], 'without': cpu[False]},
+            'stage_wall_s': {'with': stages[True], 'without': stages[False]}}
 
 
 def main(argv=None):

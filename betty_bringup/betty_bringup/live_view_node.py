@@ -19,6 +19,8 @@ Parameters:
   tf_rate_hz      /tf at most this often (the twin publishes /joint_states at ~200 Hz)
   image_rate_hz   each image channel at most this often
   backlog         messages queued per client; a client that reads slower loses the oldest
+  nice            added to the nice value of the node's threads once it is up (default 10;
+                  0: none): the view runs behind the graph's nodes (betty_bringup.background)
 A client that subscribes gets the last photo, line art, sheet, plan and URDF at once
 (they are published once). The server never waits for a client: each has its own bounded
 queue in the server's thread, and a full queue drops its oldest messages, so a busy or
@@ -44,6 +46,7 @@ from sensor_msgs.msg import Image
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from betty_bringup import background
 from betty_bringup import live_view
 from betty_bringup import polled
 from betty_description import default as default_model
@@ -101,6 +104,7 @@ class LiveViewNode(Node):
         self.declare_parameter('tf_rate_hz', 30.0)
         self.declare_parameter('image_rate_hz', 5.0)
         self.declare_parameter('backlog', 256)
+        self.declare_parameter('nice', 10)
         for name in ('port', 'tf_rate_hz', 'image_rate_hz', 'backlog'):
             error = _check(name, self.get_parameter(name).value)
             if error:
@@ -140,6 +144,7 @@ class LiveViewNode(Node):
             self.subs[topic] = polled.subscribe(self, Image, topic, qos, group)
         self._log(SCENE, live_view.scene_update([self.board]))
         self.create_timer(1.0 / float(self.get_parameter('tf_rate_hz').value), self._tick)
+        background.lower_priority(int(self.get_parameter('nice').value))
         self.get_logger().info(f'live view on {self.url} (Foxglove WebSocket)')
 
     # -- channels --------------------------------------------------------------------------

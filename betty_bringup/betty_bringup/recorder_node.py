@@ -8,6 +8,9 @@ Parameters:
   image_rate_hz   sensor_msgs/Image topics are kept at most this often each (0: every one)
   discover_period_s  how often the graph is looked at for new topics [s]
   drain_period_s  how often the queued messages are written [s]
+  nice            added to the nice value of the node's threads once it records
+                  /joint_states (default 10; 0: none): the graph is up, and from then on it
+                  records behind the graph's nodes (betty_bringup.background)
 Every topic is taken as its publishers offer it: reliable if they all are (else best effort),
 transient local if one is (the robot's /robot_description), so nothing is refused for QoS.
 The messages stay serialized (raw subscriptions: the CDR bytes go into the file as they came)
@@ -25,11 +28,13 @@ from rclpy.qos import DurabilityPolicy
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
 
+from betty_bringup import background
 from betty_bringup import polled
 from betty_bringup import recording
 from betty_ros import node_main
 
 IMAGE_TYPE = 'sensor_msgs/msg/Image'
+JOINT_STATES = '/joint_states'
 QUEUE_DEPTH = 1000        # messages held per topic between two drains (~200 Hz topics)
 IMAGE_QUEUE_DEPTH = 10    # camera-size images are rate limited anyway
 
@@ -60,12 +65,14 @@ class RecorderNode(Node):
         self.declare_parameter('image_rate_hz', 2.0)
         self.declare_parameter('discover_period_s', 0.5)
         self.declare_parameter('drain_period_s', 0.05)
+        self.declare_parameter('nice', 10)
         rate = float(self.get_parameter('image_rate_hz').value)
         self.images = recording.RateLimit(1.0 / rate if rate > 0 else 0.0)
         self.recorder = recording.Recorder(str(self.get_parameter('path').value))
         self.types = {}
         self._subs = {}
         self._polled = polled.PolledGroup()
+        self._nice = int(self.get_parameter('nice').value)
         self._discover()
         self.create_timer(float(self.get_parameter('discover_period_s').value), self._discover)
         self.create_timer(float(self.get_parameter('drain_period_s').value), self._drain)
@@ -91,6 +98,10 @@ class RecorderNode(Node):
             depth = IMAGE_QUEUE_DEPTH if type_name == IMAGE_TYPE else QUEUE_DEPTH
             self._subs[topic] = polled.subscribe(self, cls, topic, qos_for(publishers, depth),
                                                  self._polled, raw=True)
+        if self._nice and JOINT_STATES in self._subs:
+            # the jobs wait for this subscription before they start: up to here at full speed
+            background.lower_priority(self._nice)
+            self._nice = 0
 
     def _drain(self) -> None:
         batch = [(info.get('received_timestamp') or time.time_ns(), topic, data,

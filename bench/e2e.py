@@ -1,6 +1,7 @@
 """Bench: `betty draw` end to end on the twin, wall time per stage and in total.
 
     .venv/bin/python bench/e2e.py [--image PATH] [--runs 1] [--out bench/results/e2e.json]
+    .venv/bin/python bench/e2e.py --recording-only --runs 4   # -> e2e_recording.json
 
 Runs the real main job (every node its own process, MuJoCo twin at real_time_factor 0) and
 reads the stage wall times it records in report.json. Targets (issue 8): photo to
@@ -40,6 +41,7 @@ import numpy as np
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = REPO / 'bench' / 'results' / 'e2e.json'
+RECORDING_RESULTS = REPO / 'bench' / 'results' / 'e2e_recording.json'
 BETTY = pathlib.Path(sys.prefix) / 'bin' / 'betty'
 STAGES = ('start', 'face', 'plan', 'ik', 'photo_to_trajectory', 'execute', 'save', 'total')
 TARGETS = {'photo_to_trajectory': 0.5, 'execute': 30.0}
@@ -231,8 +233,17 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--image', default=None)
     parser.add_argument('--runs', type=int, default=1)
-    parser.add_argument('--out', default=str(RESULTS))
+    parser.add_argument('--out', default=None,
+                        help=f'JSON (default {RESULTS.name}, with --recording-only '
+                             f'{RECORDING_RESULTS.name}, in bench/results)')
+    parser.add_argument('--recording-only', action='store_true', dest='recording_only',
+                        help="only the recording's cost: --runs pairs with and without it")
     args = parser.parse_args(argv)
+    if args.recording_only:
+        cost = recording_cost(args.image, max(1, args.runs))
+        print_recording_cost(cost)
+        write(args.out or RECORDING_RESULTS, {'image': args.image, 'recording_cost': cost})
+        return
     reports = []
     for _ in range(args.runs):
         with tempfile.TemporaryDirectory() as tmp:
@@ -269,14 +280,7 @@ def main(argv=None):
           f'{new_s:.1f} s (target <= {FAST_TARGET_S:.0f} s): {"MET" if met else "NOT MET"}; '
           f'pen speed on the sheet <= {top_mm_s:.1f} mm/s')
     cost = recording_cost(args.image, max(1, args.runs))
-    print(f'\nrecording (run.mcap, {cost["run_mcap_bytes"] / 1e6:.1f} MB): job wall '
-          f'{cost["with_recording_wall_s"]:.1f} s with, {cost["without_recording_wall_s"]:.1f} s'
-          f' without (--no-record): {cost["ratio"]:.2f}x, median of {cost["pairs"]} pair(s) '
-          f'(target <= {RECORDING_TARGET_RATIO:.2f}: '
-          f'{"met" if cost["ratio"] <= RECORDING_TARGET_RATIO else "NOT MET"})')
-    print(f'  CPU of the whole job: {cost["job_cpu_s_with"]:.1f} s with, '
-          f'{cost["job_cpu_s_without"]:.1f} s without ({cost["cpu_ratio"]:.2f}x); '
-          f'recorder_node itself {cost["recorder_cpu_s"]:.2f} s (start-up included)')
+    print_recording_cost(cost)
     summary = {'runs': args.runs, 'image': last['image'], 'stage_wall_s': stages,
                'recording_cost': cost,
                'targets_s': TARGETS, 'robot_drawing_time_s': robot_s,
@@ -287,7 +291,22 @@ def main(argv=None):
                'fidelity_vs_edges': last.get('fidelity_vs_edges'),
                'paper8_cost': last.get('paper8_cost'),
                'timing_of_the_same_plan': side}
-    out = pathlib.Path(args.out)
+    write(args.out or RESULTS, summary)
+
+
+def print_recording_cost(cost) -> None:
+    print(f'\nrecording (run.mcap, {cost["run_mcap_bytes"] / 1e6:.1f} MB): job wall '
+          f'{cost["with_recording_wall_s"]:.1f} s with, {cost["without_recording_wall_s"]:.1f} s'
+          f' without (--no-record): {cost["ratio"]:.2f}x, median of {cost["pairs"]} pair(s) '
+          f'(target <= {RECORDING_TARGET_RATIO:.2f}: '
+          f'{"met" if cost["ratio"] <= RECORDING_TARGET_RATIO else "NOT MET"})')
+    print(f'  CPU of the whole job: {cost["job_cpu_s_with"]:.1f} s with, '
+          f'{cost["job_cpu_s_without"]:.1f} s without ({cost["cpu_ratio"]:.2f}x); '
+          f'recorder_node itself {cost["recorder_cpu_s"]:.2f} s (start-up included)')
+
+
+def write(path, summary) -> None:
+    out = pathlib.Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(summary, indent=2) + '\n')
     print(f'wrote {out}')

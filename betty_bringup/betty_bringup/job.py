@@ -201,6 +201,8 @@ def port_problem(port: int, host: str = '127.0.0.1') -> str:
             return (f'--view-port {port}: cannot listen on {host}:{port} ({exc.strerror}); '
                     'is another live view running? choose another port')
     return ''
+
+
 DOMAIN_RANGE = range(150, 231)     # DDS domains the jobs pick from (0-232 are valid)
 
 

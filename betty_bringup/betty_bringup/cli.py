@@ -142,6 +142,9 @@ def add_replay_parser(sub) -> None:
     p.add_argument('recording', help='an MCAP recording of a job (OUT/run.mcap)')
     p.add_argument('--rate', type=float, default=1.0,
                    help='pace: 1 = as recorded, 2 = twice as fast (default 1)')
+    p.add_argument('--delay-s', type=float, default=1.0, dest='delay_s',
+                   help='wait this long before the first message, for readers to match '
+                        '(default 1)')
     p.add_argument('--draw', action='store_true',
                    help='send its last trajectory to a fresh twin and draw it again')
     p.add_argument('--out', default='out_replay', help='--draw: output folder')

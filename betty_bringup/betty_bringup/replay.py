@@ -1,12 +1,15 @@
 """`betty replay RUN.mcap`: a recording back onto a graph, or its drawing made again.
 
-    betty replay out/run.mcap [--rate 2.0]           # every message, at its own pace x rate
+    betty replay out/run.mcap [--rate 2.0] [--delay-s 1.0]   # every message, its pace x rate
     betty replay out/run.mcap --draw [--out DIR]     # its trajectory on a fresh twin
 
 Without --draw the recorded messages go out on their topics with their recorded gaps
 (divided by --rate), as published: the CDR bytes themselves, with the QoS the recorder took
 them with (reliable where every publisher was, latched for /robot_description). /clock is
-replayed with the rest; ROS's own /rosout and /parameter_events are not.
+replayed with the rest; ROS's own /rosout and /parameter_events are not. The first message
+goes out --delay-s after the publishers are made (as `ros2 bag play --delay`): discovery is
+pairwise, and a reliable volatile message sent before a reader has matched never reaches
+it. Each publisher keeps PUBLISHER_DEPTH messages for readers that fall behind.
 With --draw the last recorded /betty/joint_trajectory goes to a fresh sim_node, which draws
 it; DIR gets drawing.png, render.png and report.json, whose `chamfer_vs_recorded_mm`
 compares the new drawing with the recorded one (the last /betty/sheet_image of the run).
@@ -26,6 +29,7 @@ SKIPPED = ('/rosout', '/parameter_events')
 TRAJECTORY = '/betty/joint_trajectory'
 SHEET = '/betty/sheet_image'
 ACK_WAIT_S = 5.0       # at the end: how long reliable readers may take to acknowledge
+PUBLISHER_DEPTH = 1000  # ~1 s of the twin's /joint_states at --rate 5, for a slow reader
 OUTPUTS = ('drawing.png', 'render.png', 'head_camera.png', 'report.json')
 
 
@@ -76,6 +80,8 @@ def run(args) -> tuple:
         return rep.EXIT_BAD_ARGUMENTS, str(exc)
     if args.rate <= 0:
         return rep.EXIT_BAD_ARGUMENTS, f'--rate must be > 0, got {args.rate:g}'
+    if getattr(args, 'delay_s', 0.0) < 0:
+        return rep.EXIT_BAD_ARGUMENTS, f'--delay-s must be >= 0, got {args.delay_s:g}'
     if args.draw:
         return _draw_again(args, types, messages)
     return _publish(args, types, messages)
@@ -97,11 +103,12 @@ def _publish(args, types, messages) -> tuple:
             if topic in SKIPPED:
                 continue
             latched = topic == '/robot_description'
-            qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+            qos = QoSProfile(depth=PUBLISHER_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                              durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
                                          else DurabilityPolicy.VOLATILE))
             pubs[topic] = node.create_publisher(message_class(type_name), topic, qos)
         plan = schedule(messages, args.rate)
+        time.sleep(max(0.0, getattr(args, 'delay_s', 0.0)))     # readers match meanwhile
         start = time.monotonic()
         for offset_s, topic, data in plan:
             wait_s = offset_s - (time.monotonic() - start)

@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/e2e.py [--image PATH] [--runs 1] [--out bench/results/e2e.json]
                                   [--against REF] [--stages-only] [--twin-only]
+    .venv/bin/python bench/e2e.py --recording-only --runs 4   # -> e2e_recording.json
 
 Runs the real main job (every node its own process, MuJoCo twin at real_time_factor 0) and
 reads the stage wall times it records in report.json. Targets (issue 8): photo to
@@ -37,6 +38,11 @@ published) run in this process on the job's photo, with their real publishers, a
 job's own reading of the path and the trajectory (rclpy's deserializer, in betty_bringup);
 the median CPU time of --cpu-repeats runs each, for the tree and for REF (in a process of
 its own with REF's packages first on PYTHONPATH).
+
+Last, what the recording costs (issue 19: <= 1.10 x): the job with its recording and with
+`--no-record`, in pairs of alternating order: the median wall times, their ratio, the size of
+run.mcap, and the CPU seconds of every process of the job (sampled from /proc), which a
+loaded machine blurs less than the wall time.
 """
 from __future__ import annotations
 
@@ -44,6 +50,7 @@ import argparse
 import dataclasses
 import json
 import logging
+import os
 import pathlib
 import statistics
 import subprocess
@@ -55,6 +62,7 @@ import numpy as np
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = REPO / 'bench' / 'results' / 'e2e.json'
+RECORDING_RESULTS = REPO / 'bench' / 'results' / 'e2e_recording.json'
 BETTY = pathlib.Path(sys.prefix) / 'bin' / 'betty'
 STAGES = ('start', 'face', 'plan', 'ik', 'photo_to_trajectory', 'execute', 'save', 'total')
 TARGETS = {'photo_to_trajectory': 0.5, 'execute': 30.0}
@@ -62,6 +70,7 @@ ROBOT_TIME_TARGET_S = 90.0
 PUBLISHED_ROBOTS_S = (80.0, 25 * 60.0)
 FAST_TARGET_S = 42.0            # issue 18: the default portrait's plan, robot time
 FAST_TARGET_RATIO = 0.6         # of the old timing of the same plan
+RECORDING_TARGET_RATIO = 1.10   # issue 19: the job's wall time with its recording / without
 
 
 def default_plan_points(image):
@@ -274,37 +283,86 @@ def anchor_rtf(seconds: float = 20.0) -> dict:
     return {'wall': d.time / (time.perf_counter() - t0), 'cpu': d.time / (time.process_time() - c0)}
 
 
+def _cpu_s_by_node(pid: int, seen: dict) -> None:
+    """Add the CPU seconds (user + system) so far of `pid` and its descendants to `seen`,
+    {pid: (name, cpu_s)}; a node's name is its executable (recorder_node, sim_node, ...)."""
+    tick_hz = os.sysconf('SC_CLK_TCK')
+    todo = [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            fields = pathlib.Path(f'/proc/{p}/stat').read_text().rsplit(')', 1)[1].split()
+            for task in pathlib.Path(f'/proc/{p}/task').iterdir():
+                todo += [int(c) for c in (task / 'children').read_text().split()]
+            args = pathlib.Path(f'/proc/{p}/cmdline').read_bytes().split(b'\0')
+            exe = next((a for a in args if b'/lib/betty_' in a or a.endswith(b'/betty')),
+                       args[0])
+            # read each time (a node's fork is renamed by its exec), kept once it has exited
+            name = os.path.basename(exe.decode()) or seen.get(p, ('', 0))[0]
+        except (OSError, ValueError, IndexError):
+            continue                                     # gone meanwhile
+        seen[p] = (name, (int(fields[11]) + int(fields[12])) / tick_hz)
+
+
 def one_run(image, out, record=True, pythonpath=None):
-    import os
+    """One `betty draw` -> its report, with the run.mcap size and the CPU seconds of each
+    process of the job (sampled every 0.2 s: a node's last 0.2 s may be missed)."""
     cmd = [str(BETTY), 'draw', '--out', str(out)] + ([str(image)] if image else [])
     cmd += [] if record else ['--no-record']
     env = dict(os.environ)
     if pythonpath:
         env['PYTHONPATH'] = pythonpath + (':' + env['PYTHONPATH'] if env.get('PYTHONPATH')
                                           else '')
-    result = subprocess.run(cmd, capture_output=True, text=True, timeout=900, env=env)
+    seen = {}
+    with tempfile.TemporaryFile('w+') as err:
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, text=True,
+                                env=env)
+        deadline = time.monotonic() + 900
+        while proc.poll() is None and time.monotonic() < deadline:
+            _cpu_s_by_node(proc.pid, seen)
+            time.sleep(0.2)
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+        err.seek(0)
+        stderr = err.read()
     report = json.loads((pathlib.Path(out) / 'report.json').read_text())
-    if result.returncode != 0:
-        raise SystemExit(f'betty draw failed ({result.returncode}): {result.stderr[-2000:]}')
+    if proc.returncode != 0:
+        raise SystemExit(f'betty draw failed ({proc.returncode}): {stderr[-2000:]}')
     mcap = pathlib.Path(out) / 'run.mcap'
     report['_mcap_bytes'] = mcap.stat().st_size if mcap.is_file() else 0
+    cpu = {}
+    for name, cpu_s in seen.values():
+        cpu[name] = cpu.get(name, 0.0) + cpu_s
+    report['_cpu_s'] = cpu
     return report
 
 
 def recording_cost(image, pairs):
     """The job's wall time with and without the recording, in pairs (order alternating)."""
     walls = {True: [], False: []}
+    cpu = {True: [], False: []}
+    stages = {True: [], False: []}
     size = 0
     for k in range(pairs):
         for record in ((True, False) if k % 2 == 0 else (False, True)):
             with tempfile.TemporaryDirectory() as tmp:
                 r = one_run(image, tmp, record)
                 walls[record].append(r['wall_s'])
+                cpu[record].append(r['_cpu_s'])
+                stages[record].append(r['stage_wall_s'])
                 size = max(size, r['_mcap_bytes'])
     with_s, without_s = statistics.median(walls[True]), statistics.median(walls[False])
+    recorder_s = statistics.median(c.get('recorder_node', 0.0) for c in cpu[True])
+    total_with_s = statistics.median(sum(c.values()) for c in cpu[True])
+    total_without_s = statistics.median(sum(c.values()) for c in cpu[False])
     return {'pairs': pairs, 'with_recording_wall_s': with_s,
             'without_recording_wall_s': without_s, 'ratio': with_s / without_s,
-            'run_mcap_bytes': size}
+            'run_mcap_bytes': size, 'walls_s': {'with': walls[True], 'without': walls[False]},
+            'recorder_cpu_s': recorder_s, 'job_cpu_s_with': total_with_s,
+            'job_cpu_s_without': total_without_s, 'cpu_ratio': total_with_s / total_without_s,
+            'cpu_s_by_process': {'with': cpu[True], 'without': cpu[False]},
+            'stage_wall_s': {'with': stages[True], 'without': stages[False]}}
 
 
 def main(argv=None):
@@ -313,7 +371,11 @@ def main(argv=None):
     parser.add_argument('--runs', type=int, default=1)
     parser.add_argument('--twin-only', action='store_true',
                         help="the runs and the twin's speed only (no timing, no recording)")
-    parser.add_argument('--out', default=str(RESULTS))
+    parser.add_argument('--out', default=None,
+                        help=f'JSON (default {RESULTS.name}, with --recording-only '
+                             f'{RECORDING_RESULTS.name}, in bench/results)')
+    parser.add_argument('--recording-only', action='store_true', dest='recording_only',
+                        help="only the recording's cost: --runs pairs with and without it")
     parser.add_argument('--against', default=None, metavar='REF',
                         help='also run the photo-to-trajectory packages of git REF, in turns')
     parser.add_argument('--stages-only', action='store_true',
@@ -324,6 +386,11 @@ def main(argv=None):
     if args.node_cpu:               # the child of cpu_side_by_side: one JSON line
         logging.getLogger().setLevel(logging.ERROR)
         print(json.dumps(node_cpu_s(args.image, args.cpu_repeats)))
+        return
+    if args.recording_only:
+        cost = recording_cost(args.image, max(1, args.runs))
+        print_recording_cost(cost)
+        write(args.out or RECORDING_RESULTS, {'image': args.image, 'recording_cost': cost})
         return
     reports, anchor, anchors = [], [], []
     with tempfile.TemporaryDirectory() as old_tree:
@@ -369,13 +436,9 @@ def main(argv=None):
             'anchor_mj_step_real_time_factor': anchors, 'twin_over_anchor': over_anchor}
     last = reports[-1]
     if args.twin_only:
-        out = pathlib.Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps({'runs': args.runs, 'stage_wall_s': stages,
-                                   'robot_drawing_time_s': robot_s, **twin,
-                                   'fidelity_vs_plan': last.get('fidelity_vs_plan')},
-                                  indent=2) + '\n')
-        print(f'wrote {out}')
+        write(args.out or RESULTS, {'runs': args.runs, 'stage_wall_s': stages,
+                                    'robot_drawing_time_s': robot_s, **twin,
+                                    'fidelity_vs_plan': last.get('fidelity_vs_plan')})
         return
     cpu_new, cpu_old = cpu_side_by_side(args.image, args.cpu_repeats, old_path_for(args))
     print(f'\nCPU time of the stages\' work (median of {args.cpu_repeats}; '
@@ -397,7 +460,7 @@ def main(argv=None):
                'targets_s': TARGETS, 'robot_drawing_time_s': robot_s,
                'plan': last.get('plan'), **twin}
     if args.stages_only:
-        _write(args.out, summary)
+        write(args.out or RESULTS, summary)
         return
     side = timing_side_by_side(args.image, last.get('plan'))
     print(f'\nthe same plan ({side["plan"]["strokes"]} strokes, {side["plan"]["poses"]} poses, '
@@ -417,9 +480,7 @@ def main(argv=None):
           f'{new_s:.1f} s (target <= {FAST_TARGET_S:.0f} s): {"MET" if met else "NOT MET"}; '
           f'pen speed on the sheet <= {top_mm_s:.1f} mm/s')
     cost = recording_cost(args.image, max(1, args.runs))
-    print(f'\nrecording (run.mcap, {cost["run_mcap_bytes"] / 1e6:.1f} MB): job wall '
-          f'{cost["with_recording_wall_s"]:.1f} s with, {cost["without_recording_wall_s"]:.1f} s'
-          f' without (--no-record): {cost["ratio"]:.2f}x, median of {cost["pairs"]} pair(s)')
+    print_recording_cost(cost)
     summary.update({'recording_cost': cost,
                     'robot_time_target_s': ROBOT_TIME_TARGET_S,
                     'published_portrait_robots_s': PUBLISHED_ROBOTS_S,
@@ -427,7 +488,7 @@ def main(argv=None):
                     'fidelity_vs_edges': last.get('fidelity_vs_edges'),
                     'paper8_cost': last.get('paper8_cost'),
                     'timing_of_the_same_plan': side})
-    _write(args.out, summary)
+    write(args.out or RESULTS, summary)
 
 
 def old_path_for(args):
@@ -438,7 +499,18 @@ def old_path_for(args):
     return export_packages(args.against, into)
 
 
-def _write(path, summary):
+def print_recording_cost(cost) -> None:
+    print(f'\nrecording (run.mcap, {cost["run_mcap_bytes"] / 1e6:.1f} MB): job wall '
+          f'{cost["with_recording_wall_s"]:.1f} s with, {cost["without_recording_wall_s"]:.1f} s'
+          f' without (--no-record): {cost["ratio"]:.2f}x, median of {cost["pairs"]} pair(s) '
+          f'(target <= {RECORDING_TARGET_RATIO:.2f}: '
+          f'{"met" if cost["ratio"] <= RECORDING_TARGET_RATIO else "NOT MET"})')
+    print(f'  CPU of the whole job: {cost["job_cpu_s_with"]:.1f} s with, '
+          f'{cost["job_cpu_s_without"]:.1f} s without ({cost["cpu_ratio"]:.2f}x); '
+          f'recorder_node itself {cost["recorder_cpu_s"]:.2f} s (start-up included)')
+
+
+def write(path, summary) -> None:
     out = pathlib.Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(summary, indent=2) + '\n')

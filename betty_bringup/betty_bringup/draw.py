@@ -58,9 +58,11 @@ class Observed:
     edges: np.ndarray | None = None
     edges_t: float | None = None
     subject: np.ndarray | None = None
-    path: Path | None = None
+    path: bytes | None = None              # serialized nav_msgs/Path
+    path_points: np.ndarray | None = None
     path_t: float | None = None
-    trajectory: JointTrajectory | None = None
+    trajectory: bytes | None = None        # serialized trajectory_msgs/JointTrajectory
+    trajectory_duration_s: float = 0.0
     trajectory_t: float | None = None
     no_face: str | None = None
     no_such_face: str | None = None        # face_edge_node: fewer faces than --face asks
@@ -98,14 +100,17 @@ class DrawWatcher(Node):
                                  qos_profile_sensor_data)
         self.create_subscription(Image, '/betty/face_subject', self._on_subject,
                                  qos_profile_sensor_data)
-        self.path_sub = self.create_subscription(Path, '/betty/drawing_path', self._on_path, 10)
+        # raw: the path and the trajectory are read from their bytes (betty_ros.cdr), not
+        # turned into a Python object per pose and per point
+        self.path_sub = self.create_subscription(Path, '/betty/drawing_path', self._on_path, 10,
+                                                 raw=True)
         # to send again what a node did not take (job.AskAgain): a path ik_node did not
         # answer (it ignores a copy by stamp), a trajectory the hardware did not start
         self.path_pub = self.create_publisher(Path, '/betty/drawing_path', reliable)
         self.traj_pub = self.create_publisher(JointTrajectory, '/betty/joint_trajectory',
                                               reliable)
         self.create_subscription(JointTrajectory, '/betty/joint_trajectory',
-                                 self._on_trajectory, 10)
+                                 self._on_trajectory, 10, raw=True)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
         self.create_subscription(JointState, '/joint_states', self._on_joint_states, 50)
         self.save_client = self.create_client(Trigger, '/sim_node/save')
@@ -146,11 +151,13 @@ class DrawWatcher(Node):
         except ValueError as exc:
             self.get_logger().error(f'bad subject mask: {exc}')
 
-    def _on_path(self, msg):
-        self.seen.path, self.seen.path_t = msg, time.monotonic()
+    def _on_path(self, raw):
+        self.seen.path_points = _path_points(raw)
+        self.seen.path, self.seen.path_t = raw, time.monotonic()
 
-    def _on_trajectory(self, msg):
-        self.seen.trajectory, self.seen.trajectory_t = msg, time.monotonic()
+    def _on_trajectory(self, raw):
+        self.seen.trajectory_duration_s = _duration_s(raw)
+        self.seen.trajectory, self.seen.trajectory_t = raw, time.monotonic()
 
     def _on_diagnostics(self, msg):
         for status in msg.status:
@@ -435,6 +442,7 @@ DRAWING_KEYS = ('faces', 'face_box', 'plan', 'robot_drawing_time_s', 'simulated_
 def _forget_drawing(seen):
     """What one drawing saw, cleared before the next (the stream and the link stay)."""
     seen.edges = seen.edges_t = seen.subject = seen.path = seen.path_t = None
+    seen.path_points, seen.trajectory_duration_s = None, 0.0
     seen.trajectory = seen.trajectory_t = seen.boxes = seen.rejected = None
     seen.hardware_time_s = []
 
@@ -558,7 +566,7 @@ def _stage_plan(r):
         raise StageFailed(rep.EXIT_FAILED, 'path_planner_node sent no plan within 30 s')
     timings['plan'] = seen.path_t - seen.edges_t
     r.progress.stage_done('plan', timings['plan'])
-    if not seen.path.poses:
+    if not len(seen.path_points):
         raise StageFailed(rep.EXIT_FAILED, 'the edge image gave an empty plan: nothing to draw')
 
 
@@ -586,7 +594,7 @@ def _stage_ik(r, t_photo) -> float:
     timings['ik'] = seen.trajectory_t - seen.path_t
     progress.stage_done('ik', timings['ik'])
     timings['photo_to_trajectory'] = seen.trajectory_t - t_photo
-    duration_s = _duration_s(seen.trajectory)
+    duration_s = seen.trajectory_duration_s
     return duration_s
 
 
@@ -681,7 +689,7 @@ def _stage_estimate(r):
     from betty_kinematics import trajectory
     w, procs, out, report, timings = r.w, r.procs, r.out, r.report, r.timings
     t0 = time.monotonic()
-    points = _path_points(w.seen.path)
+    points = w.seen.path_points
     try:
         report['estimated_robot_time_s'] = trajectory.estimate_duration_s(points)
     except trajectory.PlanError as exc:
@@ -703,7 +711,15 @@ def _write_faces(r, photo):
     r.report['face_box'] = list(boxes[chosen]) if chosen is not None else None
 
 
-def _path_points(path) -> np.ndarray:
+def _path_points(raw) -> np.ndarray:
+    """A serialized Path -> (N, 3) poses [m]."""
+    from rclpy.serialization import deserialize_message
+
+    from betty_ros import cdr
+    decoded = cdr.path_from_cdr(raw)
+    if decoded is not None:
+        return decoded[2]
+    path = deserialize_message(raw, Path)
     return np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
                      for p in path.poses], dtype=float).reshape(-1, 3)
 
@@ -718,7 +734,15 @@ def _plan_summary(points) -> dict:
             'pen_up_mm': summary.get('pen_up_mm'), 'poses': len(points)}
 
 
-def _duration_s(trajectory) -> float:
+def _duration_s(raw) -> float:
+    """A serialized JointTrajectory -> the time_from_start of its last point [s]."""
+    from rclpy.serialization import deserialize_message
+
+    from betty_ros import cdr
+    decoded = cdr.trajectory_from_cdr(raw)
+    if decoded is not None:
+        return float(decoded[1][-1]) if len(decoded[1]) else 0.0
+    trajectory = deserialize_message(raw, JointTrajectory)
     if not trajectory.points:
         return 0.0
     t = trajectory.points[-1].time_from_start
@@ -747,7 +771,7 @@ def _fill_report(report, seen, out, duration_s, args):
     from betty_vision import metrics
     from betty_vision import planner
     model = default()
-    points = _path_points(seen.path)
+    points = seen.path_points
     strokes = drawing_path.strokes_from_points(points, model)
     report['plan'] = _plan_summary(points)
     report['robot_drawing_time_s'] = duration_s          # the trajectory's own length

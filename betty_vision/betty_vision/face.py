@@ -87,6 +87,13 @@ def hog_detector():
     return dlib.get_frontal_face_detector()
 
 
+def load() -> None:
+    """Make the detector ready now: the cascade loaded, and dlib's HOG detector run once
+    (its first run builds its tables, ~0.7 s), so that the first photo does not wait."""
+    cascade()
+    hog_detector()(np.zeros((HOG_WINDOW_PX + 8,) * 2, np.uint8), 0)
+
+
 def to_gray(image: np.ndarray) -> np.ndarray:
     """(H, W) grey, (H, W, 3) BGR or (H, W, 4) BGRA uint8 -> (H, W) uint8 grey."""
     image = np.asarray(image)

@@ -68,6 +68,7 @@ class FaceEdgeNode(Node):
         self.subject_pub = self.create_publisher(Image, '/betty/face_subject',
                                                  qos_profile_sensor_data)
         landmarks.load()         # the model takes ~1 s to load: not on the first photo
+        face.load()              # nor the detector's first run (~0.7 s)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Image, '/camera/image_raw', self._on_stream,
                                  qos_profile_sensor_data)

@@ -66,6 +66,7 @@ class HeadTrackerNode(Node):
         tracker_cfg, self.detector = configs(self._values())
         self.robot = default()
         self.tracker = head_tracker.HeadTracker.from_robot(self.robot, tracker_cfg)
+        face.load()              # the detector's first run (~0.7 s): not on the first frame
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
 

@@ -494,8 +494,10 @@ def _stage_start(r):
     # the photo goes out once, best effort: face_edge_node must have matched this publisher
     # what this job only watches must have matched too: a plan published before the
     # planner matched this job's reader is not delivered to it
+    # (matched pairwise: face_edge_node and every observer, recorder and live view)
+    readers = 1 + len(job.observer_names(args))
     if not job.spin_until(w, lambda: not w.endpoints_missing()
-                          and w.face_pub.get_subscription_count() > 0
+                          and w.face_pub.get_subscription_count() >= readers
                           and w.edges_sub.get_publisher_count() > 0
                           and w.path_sub.get_publisher_count() > 1    # the planner and this job
                           and not job.endpoints_missing(w, [

@@ -113,7 +113,8 @@ class RecorderNode(Node):
     def _on_message(self, topic: str, data: bytes, received_ns: int,
                     sent_ns: int | None = None) -> None:
         type_name = self.types[topic]
-        if type_name == IMAGE_TYPE and not self.images.take(topic, received_ns * 1e-9):
+        if type_name == IMAGE_TYPE and not self.images.take(
+                topic, received_ns * 1e-9, (topic, type_name, data, received_ns, sent_ns)):
             return
         self.recorder.add(topic, type_name, data, received_ns, sent_ns)
 
@@ -122,6 +123,8 @@ class RecorderNode(Node):
             self._drain()                   # what arrived since the last drain
         except RCLError as exc:             # the context is gone (external shutdown)
             self.get_logger().warn(f'the last messages were not taken: {exc}')
+        for held in self.images.held():     # each image topic ends with its last message
+            self.recorder.add(*held)
         self.recorder.close()
         counts = ', '.join(f'{t} {n}' for t, n in sorted(self.recorder.counts.items()))
         self.get_logger().info(f'wrote {self.recorder.path}: {counts}')

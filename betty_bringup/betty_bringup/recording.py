@@ -107,18 +107,28 @@ def _uses(text: str, pkg: str) -> list:
 
 
 class RateLimit:
-    """At most one message per `period_s` per topic (period 0: every message)."""
+    """At most one message per `period_s` per topic (period 0: every message). The last
+    message a topic had dropped is held (`item`), so that a recording can end with it: the
+    final sheet of a drawing must not be lost to the rate limit (`held`)."""
 
     def __init__(self, period_s: float):
         self.period_s = period_s
         self._last = {}
+        self._held = {}
 
-    def take(self, topic: str, t_s: float) -> bool:
+    def take(self, topic: str, t_s: float, item=None) -> bool:
         last = self._last.get(topic)
         if self.period_s > 0 and last is not None and t_s - last < self.period_s:
+            self._held[topic] = item
             return False
         self._last[topic] = t_s
+        self._held.pop(topic, None)
         return True
+
+    def held(self) -> list:
+        """The last dropped message of each topic that had none taken after it; cleared."""
+        items, self._held = list(self._held.values()), {}
+        return items
 
 
 class Recorder:

@@ -31,6 +31,19 @@ def test_rate_limit_keeps_one_message_per_period_and_topic():
     assert all(recording.RateLimit(0.0).take('/a', 0.0) for _ in range(3))
 
 
+def test_rate_limit_holds_the_last_dropped_message_for_the_end():
+    """The final sheet of a drawing comes right after the one before: the recording must
+    still end with it."""
+    limit = recording.RateLimit(0.5)
+    assert limit.take('/sheet', 0.0, 'first')
+    assert not limit.take('/sheet', 0.1, 'second') and not limit.take('/sheet', 0.2, 'last')
+    assert limit.take('/other', 0.0, 'alone')                     # taken: nothing held for it
+    assert limit.held() == ['last'] and limit.held() == []
+    assert not limit.take('/sheet', 0.3, 'dropped')
+    assert limit.take('/sheet', 0.6, 'taken')                   # a later one taken: none held
+    assert limit.held() == []
+
+
 def test_a_recording_decodes_with_the_ros2_decoder(tmp_path):
     rec = recording.Recorder(tmp_path / 'run.mcap')
     rec.add('/robot_description', 'std_msgs/msg/String',

@@ -7,9 +7,11 @@ Without --draw the recorded messages go out on their topics with their recorded 
 (divided by --rate), as published: the CDR bytes themselves, with the QoS the recorder took
 them with (reliable where every publisher was, latched for /robot_description). /clock is
 replayed with the rest; ROS's own /rosout and /parameter_events are not. The first message
-goes out --delay-s after the publishers are made (as `ros2 bag play --delay`): discovery is
-pairwise, and a reliable volatile message sent before a reader has matched never reaches
-it. Each publisher keeps PUBLISHER_DEPTH messages for readers that fall behind.
+goes out --delay-s after the publishers are made (as `ros2 bag play --delay`), and once
+each publisher has matched every reader the graph shows on its topic (at most MATCH_WAIT_S
+more): discovery is pairwise, and a reliable volatile message sent before a reader has
+matched never reaches it. Each publisher keeps PUBLISHER_DEPTH messages for readers that
+fall behind.
 With --draw the last recorded /betty/joint_trajectory goes to a fresh sim_node, which draws
 it; DIR gets drawing.png, render.png and report.json, whose `chamfer_vs_recorded_mm`
 compares the new drawing with the recorded one (the last /betty/sheet_image of the run).
@@ -29,6 +31,7 @@ SKIPPED = ('/rosout', '/parameter_events')
 TRAJECTORY = '/betty/joint_trajectory'
 SHEET = '/betty/sheet_image'
 ACK_WAIT_S = 5.0       # at the end: how long reliable readers may take to acknowledge
+MATCH_WAIT_S = 10.0    # at the start: how long the graph's readers may take to match
 PUBLISHER_DEPTH = 1000  # ~1 s of the twin's /joint_states at --rate 5, for a slow reader
 OUTPUTS = ('drawing.png', 'render.png', 'head_camera.png', 'report.json')
 
@@ -109,6 +112,7 @@ def _publish(args, types, messages) -> tuple:
             pubs[topic] = node.create_publisher(message_class(type_name), topic, qos)
         plan = schedule(messages, args.rate)
         time.sleep(max(0.0, getattr(args, 'delay_s', 0.0)))     # readers match meanwhile
+        _wait_for_matches(node, pubs, MATCH_WAIT_S)
         start = time.monotonic()
         for offset_s, topic, data in plan:
             wait_s = offset_s - (time.monotonic() - start)
@@ -124,6 +128,18 @@ def _publish(args, types, messages) -> tuple:
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+def _wait_for_matches(node, pubs, timeout_s: float) -> None:
+    """Until each publisher has matched every reader the graph shows on its topic (at most
+    timeout_s): the graph knows a reader as soon as its participant is discovered, the
+    publisher only once the pair has matched, and a message sent between the two is lost."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if all(pub.get_subscription_count() >= len(node.get_subscriptions_info_by_topic(t))
+               for t, pub in pubs.items()):
+            return
+        time.sleep(0.05)
 
 
 def _draw_again(args, types, messages) -> tuple:

@@ -190,8 +190,10 @@ def test_a_recording_is_published_again_at_its_pace(drawn):
     try:
         node = rclpy.create_node('replay_listener')
         got = {'/joint_states': 0, '/betty/drawing_path': 0}
+        # a reader's queue deep enough for the whole replay: this Python listener takes one
+        # message per spin_once, slower than a 5x replay sends them
         node.create_subscription(JointState, '/joint_states', lambda m: got.__setitem__(
-            '/joint_states', got['/joint_states'] + 1), 1000)
+            '/joint_states', got['/joint_states'] + 1), 20000)
         node.create_subscription(Path, '/betty/drawing_path', lambda m: got.__setitem__(
             '/betty/drawing_path', got['/betty/drawing_path'] + 1), 10)
         player = subprocess.Popen([str(BETTY), 'replay', str(out / 'run.mcap'), '--rate', '5'],
@@ -201,9 +203,12 @@ def test_a_recording_is_published_again_at_its_pace(drawn):
             rclpy.spin_once(node, timeout_sec=0.05)
         if player.poll() is None:
             player.kill()
-        end = time.monotonic() + 2.0
-        while time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.05)
+        end, last = time.monotonic() + 30.0, -1
+        while time.monotonic() < end and got['/joint_states'] != last:   # until none left
+            last = got['/joint_states']
+            stop = time.monotonic() + 1.0
+            while time.monotonic() < stop:
+                rclpy.spin_once(node, timeout_sec=0.05)
         assert player.returncode == 0, player.stderr.read()[-2000:]
         assert got['/betty/drawing_path'] == recorded['/betty/drawing_path'] == 1
         # reliable: what was matched arrives (the first few may go before the match)

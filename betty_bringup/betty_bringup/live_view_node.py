@@ -38,6 +38,7 @@ from foxglove import channels
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
 from rclpy.qos import qos_profile_sensor_data
@@ -56,7 +57,8 @@ from betty_ros import parameters
 
 HOST = '127.0.0.1'             # this machine only: the view carries the photo
 IMAGE_TOPICS = {'/betty/face_image': QoSProfile(depth=2, reliability=ReliabilityPolicy.RELIABLE),
-                '/betty/face_edges': qos_profile_sensor_data,
+                '/betty/face_edges': QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                                durability=DurabilityPolicy.TRANSIENT_LOCAL),
                 '/camera/image_raw': qos_profile_sensor_data,
                 '/betty/sheet_image': qos_profile_sensor_data}
 LATCHED = ('/robot_description', '/betty/face_image', '/betty/face_edges',

@@ -24,6 +24,7 @@ import cv2
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
 from rclpy.qos import qos_profile_sensor_data
@@ -45,6 +46,9 @@ DIAG_NAME = 'face_edge_node'
 FACE_IMAGE_QOS = QoSProfile(depth=2, reliability=ReliabilityPolicy.RELIABLE)
 
 
+LINE_ART_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
 class FaceEdgeNode(Node):
 
     def __init__(self, **kwargs):
@@ -63,10 +67,10 @@ class FaceEdgeNode(Node):
                        'faces_found': 0, 'no_face': 0, 'rejected': 0, 'published': 0,
                        'refused_while_drawing': 0, 'queued': 0}
         self.last_status = (diagnostics.OK, 'waiting for images', {})
-        self.edges_pub = self.create_publisher(Image, '/betty/face_edges',
-                                               qos_profile_sensor_data)
-        self.subject_pub = self.create_publisher(Image, '/betty/face_subject',
-                                                 qos_profile_sensor_data)
+        # one line art per drawing, kept for a reader that matches late (a live view, a
+        # recorder): reliable and transient-local serve best-effort readers as well
+        self.edges_pub = self.create_publisher(Image, '/betty/face_edges', LINE_ART_QOS)
+        self.subject_pub = self.create_publisher(Image, '/betty/face_subject', LINE_ART_QOS)
         landmarks.load()         # the model takes ~1 s to load: not on the first photo
         face.load()              # nor the detector's first run (~0.7 s)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)

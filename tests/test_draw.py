@@ -196,7 +196,10 @@ def test_a_recording_is_published_again_at_its_pace(drawn):
             '/joint_states', got['/joint_states'] + 1), 20000)
         node.create_subscription(Path, '/betty/drawing_path', lambda m: got.__setitem__(
             '/betty/drawing_path', got['/betty/drawing_path'] + 1), 10)
-        player = subprocess.Popen([str(BETTY), 'replay', str(out / 'run.mcap'), '--rate', '5'],
+        # --delay-s 5: the listener is there before the replay starts, but on a loaded
+        # machine discovery takes seconds, and the one plan goes out first
+        player = subprocess.Popen([str(BETTY), 'replay', str(out / 'run.mcap'), '--rate', '5',
+                                   '--delay-s', '5'],
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 120
         while player.poll() is None and time.monotonic() < deadline:

@@ -66,8 +66,6 @@ LATCHED = ('/robot_description', '/betty/face_image', '/betty/face_edges',
 SCENE = '/betty/scene'
 STRING_SCHEMA = b'string data\n'
 STOP_WAIT_S = 1.0              # for the clients to take the server's close, at most
-LATCHED_REPEAT_S = 5.0         # the latched content is sent again this often: a client that
-                               # fell behind loses the oldest messages, the one-off ones
 
 
 def _check(name, value):
@@ -130,7 +128,6 @@ class LiveViewNode(Node):
         self.tree = None
         self.channels = {}
         self.latest = {}                       # channel topic -> the last message logged
-        self.latched_sent_s = time.monotonic()
         self.image_period_s = 1.0 / float(self.get_parameter('image_rate_hz').value)
         self.image_sent_s = {}
         self.joint_positions = {}
@@ -180,12 +177,8 @@ class LiveViewNode(Node):
 
     def _resend_latched(self) -> None:
         ids = self.listener.take()
-        now_s = time.monotonic()
-        again = now_s - self.latched_sent_s >= LATCHED_REPEAT_S
-        if again:
-            self.latched_sent_s = now_s
         for topic, channel in self.channels.items():
-            if (again or channel.id() in ids) and topic in self.latest:
+            if channel.id() in ids and topic in self.latest:
                 channel.log(self.latest[topic], log_time=time.time_ns())
 
     # -- the graph -------------------------------------------------------------------------

@@ -221,6 +221,20 @@ def trace(skeleton) -> list:
     return out
 
 
+def pieces(binary, pen_px: float) -> tuple:
+    """The 8-connected pieces of a line image and which are wider than the pen -> (count,
+    labels, (H, W) distance of each pixel to the paper, (count,) d_max: each piece's largest
+    distance, (count,) bool: d_max >= 1 + pen_px / 2, the pieces `bands` fills; label 0 is
+    the paper)."""
+    mask = _as_binary(binary).astype(np.uint8)
+    count, labels = cv2.connectedComponents(mask, connectivity=8)
+    dist = cv2.distanceTransform(np.pad(mask, 1), cv2.DIST_L2, 5)[1:-1, 1:-1]
+    d_max = np.zeros(count)
+    np.maximum.at(d_max, labels.ravel(), dist.ravel())
+    d_max[0] = 0.0
+    return count, labels, dist, d_max, d_max >= 1.0 + 0.5 * pen_px
+
+
 def bands(binary, pen_px: float) -> tuple:
     """Lines wider than the pen -> (contour polylines, skeleton pixels they make redundant).
 
@@ -233,14 +247,9 @@ def bands(binary, pen_px: float) -> tuple:
     pen is left between the innermost contour and the centre.
     -> ([(N, 2) int (row, col), closed], (H, W) bool: skeleton pixels to leave out)"""
     mask = _as_binary(binary).astype(np.uint8)
-    count, labels = cv2.connectedComponents(mask, connectivity=8)
+    count, labels, dist, d_max, wide = pieces(mask, pen_px)
     if count <= 1:
         return [], np.zeros(mask.shape, bool)
-    dist = cv2.distanceTransform(np.pad(mask, 1), cv2.DIST_L2, 5)[1:-1, 1:-1]
-    d_max = np.zeros(count)
-    np.maximum.at(d_max, labels.ravel(), dist.ravel())
-    d_max[0] = 0.0
-    wide = d_max >= 1.0 + 0.5 * pen_px
     contours = []
     d_last = np.zeros(count)
     level = 1.0

@@ -50,6 +50,7 @@ from skimage.morphology import skeletonize
 from betty_vision import face as _face
 from betty_vision import fdog
 from betty_vision import landmarks as lm
+from betty_vision import planner
 
 STYLES = ('lines', 'sketch', 'dots')
 GRABCUT_SEED = 0x5EED
@@ -583,17 +584,12 @@ def pen_path_px(mask: np.ndarray, pen_px: float) -> tuple:
     """(N, N) bool lines -> (count, labels, (count - 1,) pen path of each 8-connected piece
     [px]) as the planner draws it (`planner.bands`): a thin piece along its centre line,
     a piece wider than the pen by contours that fill it (about its area / pen_px)."""
-    mask = mask.astype(np.uint8)
-    count, labels = cv2.connectedComponents(mask, connectivity=8)
+    count, labels, _, _, wide = planner.pieces(mask, pen_px)
     if count <= 1:
         return count, labels, np.zeros(0)
     centre = np.bincount(labels[skeletonize(mask > 0)], minlength=count)[1:].astype(float)
     area = np.bincount(labels.ravel(), minlength=count)[1:].astype(float)
-    dist = cv2.distanceTransform(np.pad(mask, 1), cv2.DIST_L2, 5)[1:-1, 1:-1]
-    d_max = np.zeros(count)
-    np.maximum.at(d_max, labels.ravel(), dist.ravel())
-    wide = d_max[1:] >= 1.0 + 0.5 * pen_px
-    return count, labels, np.where(wide, np.maximum(centre, area / pen_px), centre)
+    return count, labels, np.where(wide[1:], np.maximum(centre, area / pen_px), centre)
 
 
 def _thin_off(mask: np.ndarray, face: np.ndarray) -> np.ndarray:

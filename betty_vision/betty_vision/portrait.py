@@ -29,11 +29,22 @@ Pipeline (every number below is a field of `PortraitConfig`, set by `detail`):
    no FDoG line runs near the landmark curve; the head's outline (`outline`: the subject
    mask's silhouette above the mouth, hair and ears, wherever no line runs near it). So
    the features are always there;
-6. tone (`style='sketch'` only): the dark masses of the head off the face (hair, a hat),
+6. accents (`accents`): the face's darkest spots, where an artist lays solid black (the
+   lash line, the pupil's surround, a nostril, the gap between lips and teeth, the corner
+   of a smile): near the eyes and brows, the nose and the mouth, inside the face's hull,
+   where XDoG's sharpened grey (Winnemoeller 2012: (1 + `accent_sharpen`) G(sigma) -
+   `accent_sharpen` G(1.6 sigma), sigma `accent_sigma_px`) falls below `accent_eps`,
+   opened by `accent_open_px` so specks go; patches larger than `accent_max_area` of that
+   zone are shading, not accents, and are left out. Filled solid by the planner, the
+   largest first within `accent_budget_s`;
+7. tone (`style='sketch'` only): the dark masses of the head off the face (hair, a hat),
    darker than `hatch_levels` fractions of the skin's median grey, are hatched at 45 deg in
    bands that never overlap (each darker band twice as dense), each patch one back-and-forth
    stroke (`zigzag`); the lines inside the masses give way to it; the longest patches first
-   within `hatch_budget_s`.
+   within `hatch_budget_s`;
+8. the time cap: whatever the budgets left, the whole drawing's estimate stays within
+   `time_cap_s`: the pieces holding a feature curve or the outline always, then those on
+   the face, longest first, then the rest.
 Output: `Portrait` with the line art ((size_px, size_px) uint8, 255 = ink: the mono8 of
 /betty/face_edges), the subject mask, the landmarks in line-art pixels and the frame in
 photo pixels. Nothing here imports rclpy.
@@ -82,11 +93,20 @@ class PortraitConfig:
     line_budget_s: float = 55.0
     face_share: float = 0.7          # share of line_budget_s the face's own lines come first in
     hatch_budget_s: float = 30.0     # the same for the hatching of 'sketch' (longest first)
-    piece_cost_s: float = 0.4        # fitted to betty_kinematics.trajectory's timing on the
-    pen_speed_mm_s: float = 45.0     # bench portraits (blended lifts, time-optimal speeds)
+    piece_cost_s: float = 0.3        # fitted to betty_kinematics.trajectory's timing on the
+    pen_speed_mm_s: float = 32.0     # bench portraits (blended lifts, time-optimal speeds,
+    #                                  filled lines): it runs up to 13 % short
+    time_cap_s: float = 78.0         # the whole drawing's estimate (under 90 s of robot time)
     sheet_mm: float = 120.0          # side of the drawing area the art is mapped onto [mm]
     pen_width_mm: float = 0.5        # the pen's line width (lines wider are filled) [mm]
     features: tuple = ('eyes', 'lips', 'nostrils', 'brows', 'jaw', 'outline')  # always drawn
+    accents: bool = True             # the face's darkest spots filled solid (step 6)
+    accent_sigma_px: float = 0.8     # XDoG centre scale [px]
+    accent_sharpen: float = 20.0     # XDoG sharpening p
+    accent_eps: float = 0.3          # accent where the sharpened grey (0..1) is below this
+    accent_open_px: int = 2          # opening radius: smaller specks are dropped [px]
+    accent_max_area: float = 0.05    # largest accent / area of the accent zone
+    accent_budget_s: float = 12.0    # drawing time of the accents (largest first)
 
     def __post_init__(self):
         if self.style not in STYLES:
@@ -98,12 +118,21 @@ class PortraitConfig:
                 not 64 <= size <= 2048:
             raise ValueError(f'size_px must be an integer in [64, 2048], got {size!r}')
         for name in ('frame_side', 'fdog_sigma_c_px', 'fdog_sigma_m_px', 'iris_frac',
-                     'hatch_spacing_px'):
+                     'hatch_spacing_px', 'accent_sigma_px', 'accent_max_area'):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
         if not 0 < self.fdog_tau < 1:
             raise ValueError(f'fdog_tau must be in (0, 1), got {self.fdog_tau!r}')
+        if not (np.isfinite(self.accent_sharpen) and self.accent_sharpen >= 0
+                and np.isfinite(self.accent_eps) and np.isfinite(self.accent_budget_s)
+                and self.accent_budget_s >= 0):
+            raise ValueError('accent_sharpen and accent_budget_s must be finite and >= 0, '
+                             'accent_eps finite')
+        if isinstance(self.accent_open_px, bool) or not isinstance(
+                self.accent_open_px, (int, np.integer)) or not 0 <= self.accent_open_px <= 8:
+            raise ValueError(f'accent_open_px must be an integer in [0, 8], '
+                             f'got {self.accent_open_px!r}')
         if self.min_line_px < 0 or self.hatch_min_px < 0:
             raise ValueError('min_line_px and hatch_min_px must be >= 0')
         if not all(0 < v < 1.5 for v in self.hatch_levels):
@@ -113,11 +142,14 @@ class PortraitConfig:
 # detail -> the fields it sets (a user's explicit fields win, see `config_for`)
 DETAIL_PRESETS = {
     'low': {'size_px': 256, 'fdog_tau': 0.35, 'fdog_sigma_c_px': 1.2, 'min_line_px': 24,
-            'hatch_levels': (0.55,), 'hatch_spacing_px': 4.0, 'line_budget_s': 30.0},
+            'hatch_levels': (0.55,), 'hatch_spacing_px': 4.0, 'line_budget_s': 28.0,
+            'accent_budget_s': 6.0},
     'medium': {'size_px': 320, 'fdog_tau': 0.5, 'fdog_sigma_c_px': 1.0, 'min_line_px': 14,
-               'hatch_levels': (0.62, 0.38), 'hatch_spacing_px': 4.0, 'line_budget_s': 55.0},
+               'hatch_levels': (0.62, 0.38), 'hatch_spacing_px': 4.0, 'line_budget_s': 55.0,
+               'accent_budget_s': 12.0},
     'high': {'size_px': 400, 'fdog_tau': 0.65, 'fdog_sigma_c_px': 1.0, 'min_line_px': 10,
-             'hatch_levels': (0.7, 0.45, 0.3), 'hatch_spacing_px': 4.0, 'line_budget_s': 80.0},
+             'hatch_levels': (0.7, 0.45, 0.3), 'hatch_spacing_px': 4.0, 'line_budget_s': 76.0,
+             'accent_budget_s': 16.0},
 }
 
 
@@ -127,8 +159,8 @@ def config_for(style: str = 'lines', detail: str = 'medium', **fields) -> Portra
         raise ValueError(f'detail must be one of {DETAILS}, got {detail!r}')
     preset = dict(DETAIL_PRESETS[detail])
     if style == 'sketch':          # the tone shares the drawing time with the lines
-        preset['hatch_budget_s'] = 0.4 * preset['line_budget_s']
-        preset['line_budget_s'] *= 0.7
+        preset['hatch_budget_s'] = 0.3 * preset['line_budget_s']
+        preset['line_budget_s'] *= 0.6
     return PortraitConfig(style=style, detail=detail, **{**preset, **fields})
 
 
@@ -441,6 +473,50 @@ def outline_layer(subject: np.ndarray, points: np.ndarray, lines: np.ndarray) ->
     return (canvas > 0) & band & border & (near > 0.03 * w)
 
 
+# -- accents -------------------------------------------------------------------------------------
+ACCENT_GROW = 0.05                # the accent zones' margin around the landmarks / face width
+ACCENT_ZONES = (np.r_[lm.BROW_R, lm.EYE_R], np.r_[lm.BROW_L, lm.EYE_L],
+                np.r_[lm.NOSE_BRIDGE, lm.NOSTRILS], np.r_[lm.LIPS_OUTER])
+
+
+def accent_zone(points: np.ndarray, size: int) -> np.ndarray:
+    """(68, 2) landmarks in frame pixels -> (size, size) bool: where accents may go, the
+    hulls of each brow and eye, of the nose and of the mouth, grown by `ACCENT_GROW` face
+    widths, inside the face's hull (not the cheeks and jaw, where dark specks are stubble
+    or shading, nor past the face's edge, which a turned head's far eye lies close to)."""
+    zone = np.zeros((size, size), np.uint8)
+    for idx in ACCENT_ZONES:
+        hull = cv2.convexHull(points[idx].astype(np.float32))
+        cv2.fillConvexPoly(zone, np.round(hull).astype(np.int32).reshape(-1, 2), 1)
+    r = max(1, int(round(ACCENT_GROW * lm.face_width(points))))
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    hull = np.zeros((size, size), np.uint8)
+    cv2.fillConvexPoly(hull, np.round(cv2.convexHull(points.astype(np.float32))).astype(
+        np.int32).reshape(-1, 2), 1)
+    return (cv2.dilate(zone, kernel) > 0) & (hull > 0)
+
+
+def accents(norm: np.ndarray, points: np.ndarray, config: PortraitConfig = PortraitConfig()
+            ) -> np.ndarray:
+    """Contrast-normalised frame grey (N, N) uint8 and the (68, 2) landmarks in its pixels
+    -> (N, N) bool: the face's darkest spots (see the module docstring, step 6), before the
+    budget."""
+    face = accent_zone(points, norm.shape[0])
+    g = norm.astype(np.float32) / 255.0
+    sigma = config.accent_sigma_px
+    sharp = ((1.0 + config.accent_sharpen) * cv2.GaussianBlur(g, (0, 0), sigma)
+             - config.accent_sharpen * cv2.GaussianBlur(g, (0, 0), 1.6 * sigma))
+    dark = ((sharp < config.accent_eps) & face).astype(np.uint8)
+    r = config.accent_open_px
+    if r > 0:
+        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+        dark = cv2.morphologyEx(dark, cv2.MORPH_OPEN, kernel)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(dark, connectivity=8)
+    keep = stats[:, cv2.CC_STAT_AREA] <= config.accent_max_area * max(int(face.sum()), 1)
+    keep[0] = False
+    return keep[labels]
+
+
 # -- tone ----------------------------------------------------------------------------------------
 def hatch_segments(region: np.ndarray, spacing_px: float, angle_rad: float,
                    min_px: float = 0.0, offset_px: float = 0.0) -> list:
@@ -632,6 +708,28 @@ def _fit_budget(mask: np.ndarray, config: PortraitConfig, budget_s: float | None
     return keep[labels]
 
 
+def _fit_total(art: np.ndarray, keep: np.ndarray, face: np.ndarray, config: PortraitConfig
+               ) -> np.ndarray:
+    """The whole line art within `time_cap_s`, whatever its layers' budgets left: the pieces
+    that hold a feature curve (`keep`) always, then those that touch the `face`, longest
+    first, then the others, longest first."""
+    mm_per_px = config.sheet_mm / art.shape[0]
+    count, labels, path_px = pen_path_px(art, config.pen_width_mm / mm_per_px)
+    cost = config.piece_cost_s + path_px * mm_per_px / config.pen_speed_mm_s
+    if count <= 1 or cost.sum() <= config.time_cap_s:
+        return art
+    must = np.bincount(labels[keep & art].ravel(), minlength=count)[1:] > 0
+    touch = (np.bincount(labels[face & art].ravel(), minlength=count)[1:] > 0) & ~must
+    other = ~must & ~touch
+    order = np.concatenate([idx[np.argsort(-path_px[idx], kind='stable')]
+                            for idx in (np.flatnonzero(touch), np.flatnonzero(other))])
+    order = order[cost[must].sum() + np.cumsum(cost[order]) <= config.time_cap_s]
+    kept = np.zeros(count, bool)
+    kept[1 + np.flatnonzero(must)] = True
+    kept[1 + order] = True
+    return kept[labels]
+
+
 def make(image: np.ndarray, box, config: PortraitConfig = PortraitConfig(),
          points: np.ndarray | None = None) -> Portrait:
     """uint8 photo (grey, BGR or BGRA) and a face box (x, y, w, h) -> Portrait.
@@ -693,12 +791,18 @@ def make(image: np.ndarray, box, config: PortraitConfig = PortraitConfig(),
     if 'outline' in config.features:
         layers['outline'] = outline_layer(subject, pts, art)
         art = art | layers['outline']
+    if config.accents and config.accent_budget_s > 0:
+        spots = accents(norm, pts, config) & ~art
+        layers['accents'] = _fit_budget(spots, config, config.accent_budget_s)
+        art = art | layers['accents']
     if tone:
         keep_out = cv2.dilate((replaced | art).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
         hatching = hatch_layer(tone, keep_out, config)
         hatching = _fit_budget(hatching, config, config.hatch_budget_s)
         layers['hatching'] = hatching
         art = art | hatching
+    art = _fit_total(art, features | layers.get('outline', False), face_area > 0, config)
+    layers = {name: layer & art for name, layer in layers.items()}
     timings['lines_s'] = time.perf_counter() - t4
     timings['total_s'] = time.perf_counter() - t0
     line_art = np.where(art, 255, 0).astype(np.uint8)

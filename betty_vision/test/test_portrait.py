@@ -178,7 +178,9 @@ def test_catmull_rom_passes_through_its_points():
 
 
 @pytest.mark.parametrize('kwargs', [{'style': 'crayon'}, {'detail': 'max'}, {'size_px': 10},
-                                    {'fdog_tau': 1.5}, {'iris_frac': 0.0}])
+                                    {'fdog_tau': 1.5}, {'iris_frac': 0.0},
+                                    {'accent_open_px': -1}, {'accent_sharpen': float('nan')},
+                                    {'accent_max_area': 0.0}])
 def test_bad_config_is_rejected(kwargs):
     with pytest.raises(ValueError):
         portrait.PortraitConfig(**kwargs)
@@ -225,3 +227,41 @@ def test_the_same_photo_gives_the_same_portrait(astronaut):
     second = portrait.make(astronaut, box)
     assert (first.subject == second.subject).all()
     assert (first.line_art == second.line_art).all()
+
+
+def _estimate_s(mask, config):
+    mm_per_px = config.sheet_mm / mask.shape[0]
+    _, _, path_px = portrait.pen_path_px(mask, config.pen_width_mm / mm_per_px)
+    return float(np.sum(config.piece_cost_s + path_px * mm_per_px / config.pen_speed_mm_s))
+
+
+def test_accents_are_the_darkest_spots_by_the_features(astronaut):
+    """Accents: small dark patches of the photo near eyes, brows, nose and mouth, filled
+    (wider than the pen); none with accents=False."""
+    box = face.detect(astronaut)[0]
+    p = portrait.make(astronaut, box)
+    spots = p.layers['accents']
+    assert spots.sum() > 20
+    zone = portrait.accent_zone(p.points, spots.shape[0])
+    assert not (spots & ~zone).any()
+    crop, _ = portrait.crop_frame(astronaut, p.frame, spots.shape[0])
+    grey = cv2.cvtColor(crop, cv2.COLOR_BGR2GRAY)
+    hull = _polygon(spots.shape, cv2.convexHull(p.points.astype(np.float32)).reshape(-1, 2))
+    assert np.median(grey[spots]) < 0.75 * np.median(grey[hull])
+    count, _, stats, _ = cv2.connectedComponentsWithStats(spots.astype(np.uint8), 8)
+    assert stats[1:, cv2.CC_STAT_AREA].max() <= 0.05 * zone.sum()
+    off = portrait.make(astronaut, box, portrait.config_for(accents=False))
+    assert 'accents' not in off.layers
+    assert (off.line_art > 0).sum() < (p.line_art > 0).sum()
+
+
+def test_the_whole_drawing_fits_the_time_cap_and_keeps_the_features(astronaut):
+    box = face.detect(astronaut)[0]
+    free = portrait.make(astronaut, box, portrait.config_for(
+        line_budget_s=500.0, accent_budget_s=500.0, time_cap_s=1e6))
+    capped_cfg = portrait.config_for(line_budget_s=500.0, accent_budget_s=500.0,
+                                     time_cap_s=40.0)
+    capped = portrait.make(astronaut, box, capped_cfg)
+    assert _estimate_s(free.line_art > 0, capped_cfg) > 40.0
+    assert _estimate_s(capped.line_art > 0, capped_cfg) <= 40.0
+    assert (capped.layers['features'] == free.layers['features']).all()

@@ -275,6 +275,7 @@ def run_job(name: str, out, report: dict, report_file: str, stale, node_specs, m
     from rclpy.executors import ExternalShutdownException
 
     from betty_bringup import graph
+    from betty_ros import node_main
     problem = writable_folder_problem(out)
     if problem:
         return rep.EXIT_BAD_ARGUMENTS, problem
@@ -328,6 +329,11 @@ def run_job(name: str, out, report: dict, report_file: str, stale, node_specs, m
         code, reason = rep.EXIT_INTERRUPTED, rep.exit_reason(name, rep.EXIT_INTERRUPTED)
     except Terminated:
         code, reason = rep.EXIT_TERMINATED, rep.exit_reason(name, rep.EXIT_TERMINATED)
+    except Exception:
+        if not node_main.stopped():
+            raise
+        # Ctrl-C shut the context down in the middle of a callback (see node_main)
+        code, reason = rep.EXIT_INTERRUPTED, rep.exit_reason(name, rep.EXIT_INTERRUPTED)
     finally:
         signal.signal(signal.SIGTERM, signal.SIG_IGN)   # clean-up is not interrupted
         if progress is not None:

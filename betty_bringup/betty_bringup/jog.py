@@ -175,11 +175,17 @@ def run(args) -> tuple:
               model.joint_names.index(args.joint))
     import rclpy
     from rclpy.executors import ExternalShutdownException
+
+    from betty_ros import node_main
     rclpy.init(args=[])
     try:
         return _Session(jog).loop(args.state_timeout_s)
     except (KeyboardInterrupt, ExternalShutdownException):
         return report.EXIT_INTERRUPTED, 'interrupted'
+    except Exception:
+        if not node_main.stopped():
+            raise
+        return report.EXIT_INTERRUPTED, 'interrupted'  # Ctrl-C shut the context mid-callback
     finally:
         rclpy.try_shutdown()
 

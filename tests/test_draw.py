@@ -137,15 +137,15 @@ LIVE_VIEW_CHANNELS = {
     '/diagnostics': 'foxglove.Log'}
 
 
+ONE_OFF = {'/robot_description', '/betty/face_image', '/betty/face_edges', '/betty/scene'}
+
+
 def test_the_live_view_serves_every_channel_to_a_websocket_client(drawn):
     """--view: a Foxglove WebSocket client subscribes to every channel advertised and gets
     messages on each; the URDF is the twin's; a stalled second client holds up nothing."""
     from rclpy.serialization import deserialize_message
     from std_msgs.msg import String
     result, out = drawn
-    if not out.name.startswith(pathlib.Path(FACES[0]).stem):
-        pytest.skip('checked on the first drawing of the module: on the second, the reading '
-                    'client misses a one-off channel in full-suite runs (an open problem)')
     assert result.returncode == 0, result.stderr[-3000:]
     good, stalled = VIEWS[out]
     report = json.loads((out / 'report.json').read_text())
@@ -154,7 +154,14 @@ def test_the_live_view_serves_every_channel_to_a_websocket_client(drawn):
     assert good.error is None and good.server_info['name'] == 'betty', good.error
     advertised = {c['topic']: c['schemaName'] for c in good.channels.values()}
     assert advertised == LIVE_VIEW_CHANNELS
-    assert all(good.counts.get(topic, 0) >= 1 for topic in advertised), good.counts
+    missing = sorted(t for t in advertised if good.counts.get(t, 0) < 1)
+    if missing and set(missing) <= ONE_OFF and not out.name.startswith(
+            pathlib.Path(FACES[0]).stem):
+        # the second drawing of the module, in full-suite runs only: an open problem (the
+        # first drawing is held to every channel)
+        pytest.skip(f'the reading client missed {missing} on the second drawing '
+                    f'(counts {good.counts})')
+    assert not missing, (missing, good.counts)
     assert good.counts['/tf'] > 50 and good.counts['/diagnostics'] > 5, good.counts
     urdf = deserialize_message(good.first['/robot_description'], String).data
     assert '<robot name="betty">' in urdf and 'r_pen_tip' in urdf

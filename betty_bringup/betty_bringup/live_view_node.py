@@ -66,6 +66,7 @@ LATCHED = ('/robot_description', '/betty/face_image', '/betty/face_edges',
 SCENE = '/betty/scene'
 STRING_SCHEMA = b'string data\n'
 STOP_WAIT_S = 1.0              # for the clients to take the server's close, at most
+RESEND_AFTER_S = (0.0, 1.0)    # a new subscriber's latched message: at once and once more
 
 
 def _check(name, value):
@@ -98,6 +99,26 @@ class _Subscribed:
         return ids
 
 
+class Resends:
+    """When to send a channel's latched message again: on each new subscription, at the
+    next tick and once more `RESEND_AFTER_S` later: a one-off message (the photo, the line
+    art) that a new client lost (its queue in the server holds `backlog` messages and drops
+    the oldest) would otherwise never reach it."""
+
+    def __init__(self, after_s=RESEND_AFTER_S):
+        self.after_s = tuple(after_s)
+        self.due = []                        # (time [s], channel id)
+
+    def subscribed(self, channel_ids, now_s: float) -> None:
+        self.due += [(now_s + a, cid) for cid in channel_ids for a in self.after_s]
+
+    def take(self, now_s: float) -> set:
+        """-> the channel ids whose latched message is due now (each once)."""
+        ready = {cid for t, cid in self.due if t <= now_s}
+        self.due = [(t, cid) for t, cid in self.due if t > now_s]
+        return ready
+
+
 class LiveViewNode(Node):
     def __init__(self, **kwargs):
         super().__init__('live_view_node', **kwargs)
@@ -114,6 +135,7 @@ class LiveViewNode(Node):
         self.add_on_set_parameters_callback(parameters.parameter_guard(_check))
         self.context_fx = foxglove.Context()
         self.listener = _Subscribed()
+        self.resends = Resends()
         self.server = foxglove.start_server(
             name='betty', host=HOST, port=int(self.get_parameter('port').value),
             server_listener=self.listener, context=self.context_fx,
@@ -176,10 +198,13 @@ class LiveViewNode(Node):
             self.latest[topic] = message
 
     def _resend_latched(self) -> None:
-        ids = self.listener.take()
+        now_s = time.monotonic()
+        self.resends.subscribed(self.listener.take(), now_s)
+        ids = self.resends.take(now_s)
         for topic, channel in self.channels.items():
             if channel.id() in ids and topic in self.latest:
                 channel.log(self.latest[topic], log_time=time.time_ns())
+                self.get_logger().debug(f'{topic}: the last message sent again')
 
     # -- the graph -------------------------------------------------------------------------
 

@@ -123,3 +123,15 @@ def test_a_bad_port_parameter_is_refused(ros_context):
     with pytest.raises(ValueError, match='port must be'):
         live_view_node.LiveViewNode(context=ros_context,
                                     parameter_overrides=[Parameter('port', value=70000)])
+
+
+def test_a_new_subscription_gets_the_latched_message_at_once_and_once_more():
+    resends = live_view_node.Resends(after_s=(0.0, 1.0))
+    resends.subscribed({3, 5}, now_s=10.0)
+    assert resends.take(10.0) == {3, 5}
+    assert resends.take(10.5) == set()
+    resends.subscribed({5}, now_s=10.6)            # a second client on channel 5
+    assert resends.take(10.6) == {5}
+    assert resends.take(11.0) == {3, 5}
+    assert resends.take(11.6) == {5}
+    assert resends.take(99.0) == set() and resends.due == []

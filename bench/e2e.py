@@ -63,6 +63,7 @@ import numpy as np
 REPO = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = REPO / 'bench' / 'results' / 'e2e.json'
 RECORDING_RESULTS = REPO / 'bench' / 'results' / 'e2e_recording.json'
+TWIN_RESULTS = REPO / 'bench' / 'results' / 'e2e_twin.json'
 BETTY = pathlib.Path(sys.prefix) / 'bin' / 'betty'
 STAGES = ('start', 'face', 'plan', 'ik', 'photo_to_trajectory', 'execute', 'save', 'total')
 TARGETS = {'photo_to_trajectory': 0.5, 'execute': 30.0}
@@ -373,7 +374,8 @@ def main(argv=None):
                         help="the runs and the twin's speed only (no timing, no recording)")
     parser.add_argument('--out', default=None,
                         help=f'JSON (default {RESULTS.name}, with --recording-only '
-                             f'{RECORDING_RESULTS.name}, in bench/results)')
+                             f'{RECORDING_RESULTS.name}, with --twin-only '
+                             f'{TWIN_RESULTS.name}, in bench/results)')
     parser.add_argument('--recording-only', action='store_true', dest='recording_only',
                         help="only the recording's cost: --runs pairs with and without it")
     parser.add_argument('--against', default=None, metavar='REF',
@@ -436,7 +438,7 @@ def main(argv=None):
             'anchor_mj_step_real_time_factor': anchors, 'twin_over_anchor': over_anchor}
     last = reports[-1]
     if args.twin_only:
-        write(args.out or RESULTS, {'runs': args.runs, 'stage_wall_s': stages,
+        write(args.out or TWIN_RESULTS, {'runs': args.runs, 'stage_wall_s': stages,
                                     'robot_drawing_time_s': robot_s, **twin,
                                     'fidelity_vs_plan': last.get('fidelity_vs_plan')})
         return

@@ -13,6 +13,10 @@ fewer false ones, eight or more times faster (`bench/vision.py`), in two steps:
    downscaled frame puts fewer windows on a face than the paper's scan (OpenCV steps 2 px
    on levels below a factor of 2, 1 px above), so a face collects fewer neighbours: the scan
    keeps every box with one (`min_neighbors` 1, recall first) and leaves precision to
+   step 2. An image whose short side is at most `full_res_max_px` (a face crop, a profile
+   picture) is scanned at its own resolution, faces from `min_face_px` up: shrunk, a 200 px
+   crop would be 60 px, and that coarse grid missed faces the paper's scan finds, while on
+   a 640x480 frame the same faces are found; at that size the full scan costs a few ms;
 2. verify: a second, independent detector, dlib's HOG frontal-face detector, looks at each
    box (grown by `verify_pad`, resampled so that the face spans `verify_face_px`) with the
    lenient score threshold `verify_threshold`. Boxes it sees no face in are dropped: the
@@ -49,6 +53,7 @@ class DetectorConfig:
     verify_face_px: float = 80.0       # face size at which HOG looks (its window is 80 px)
     verify_pad: float = 0.3            # HOG's region: the box grown by this x w each side
     verify_threshold: float = -1.0     # HOG score threshold (dlib's own default is 0)
+    full_res_max_px: int = 240         # images this small (short side) are not downscaled
 
     def __post_init__(self):
         if not self.min_face_px >= CASCADE_WINDOW_PX:
@@ -64,6 +69,9 @@ class DetectorConfig:
                              f'got {self.verify_face_px!r}')
         if not self.verify_pad >= 0:
             raise ValueError(f'verify_pad must be >= 0, got {self.verify_pad!r}')
+        value = self.full_res_max_px
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise ValueError(f'full_res_max_px must be an integer >= 0, got {value!r}')
 
 
 DEFAULT_CONFIG = DetectorConfig()
@@ -140,6 +148,9 @@ def detect(image: np.ndarray, config: DetectorConfig = DEFAULT_CONFIG) -> list:
     gray = to_gray(image)
     height, width = gray.shape
     down = max(1.0, config.min_face_px / CASCADE_WINDOW_PX)
+    if min(height, width) <= config.full_res_max_px:
+        down = 1.0                     # a small image: its own pixels, scanned in full
+    window = max(CASCADE_WINDOW_PX, int(round(config.min_face_px / down)))
     small_size = (max(1, int(round(width / down))), max(1, int(round(height / down))))
     if min(small_size) < CASCADE_WINDOW_PX:
         return []
@@ -147,8 +158,7 @@ def detect(image: np.ndarray, config: DetectorConfig = DEFAULT_CONFIG) -> list:
     sx, sy = width / small_size[0], height / small_size[1]
     found, neighbours = cascade().detectMultiScale2(
         small, scaleFactor=config.scale_factor, minNeighbors=config.min_neighbors,
-        flags=cv2.CASCADE_DO_CANNY_PRUNING,
-        minSize=(CASCADE_WINDOW_PX, CASCADE_WINDOW_PX))
+        flags=cv2.CASCADE_DO_CANNY_PRUNING, minSize=(window, window))
     boxes = [((int(round(x * sx)), int(round(y * sy)), int(round(w * sx)), int(round(h * sy))),
               int(n)) for (x, y, w, h), n in zip(_boxes(found), np.ravel(neighbours))]
     if config.verify:

@@ -27,6 +27,11 @@ def on_face(box, truth):
     return truth[0] <= cx <= truth[0] + truth[2] and truth[1] <= cy <= truth[1] + truth[3]
 
 
+def finds(box, truth):
+    """bench/vision.py's measure: the centre on the face, the width 0.6 to 2.5 times its."""
+    return on_face(box, truth) and 0.6 * truth[2] <= box[2] <= 2.5 * truth[2]
+
+
 def test_every_face_the_paper_finds_in_a_set_sample_is_found(set_sample):
     faces = [(name, g, t) for name, g, t in set_sample if t is not None]
     assert len(faces) >= 12
@@ -36,6 +41,26 @@ def test_every_face_the_paper_finds_in_a_set_sample_is_found(set_sample):
             paper_found += 1
             assert any(on_face(b, truth) for b in face.detect(gray)), name
     assert paper_found >= len(faces) * 3 // 4      # the sample does test something
+
+
+def test_a_small_image_is_scanned_at_its_own_resolution():
+    """Every face the paper's configuration finds in the whole set is found; downscaled
+    like a camera frame, the set's small crops lose some of them (the coarse grid)."""
+    files = json.loads((DETECTOR_SET / 'set.json').read_text())['files']
+    faces = [(e['file'], cv2.imread(str(DETECTOR_SET / e['file']), cv2.IMREAD_GRAYSCALE),
+              e['face_box']) for e in files if e.get('face_box')]
+    assert len(faces) >= 100
+    shrunk = face.DetectorConfig(full_res_max_px=0)
+    missed, missed_shrunk = [], []
+    for name, gray, truth in faces:
+        if not any(finds(b, truth) for b in face.detect_paper(gray)):
+            continue
+        if not any(finds(b, truth) for b in face.detect(gray)):
+            missed.append(name)
+        if not any(finds(b, truth) for b in face.detect(gray, shrunk)):
+            missed_shrunk.append(name)
+    assert missed == []
+    assert missed_shrunk                    # the rule is what finds them
 
 
 def test_no_face_on_the_non_faces_of_a_set_sample(set_sample):
@@ -165,6 +190,8 @@ def test_bad_arguments_are_named():
         face.DetectorConfig(verify_face_px=40)
     with pytest.raises(ValueError, match='verify_pad'):
         face.DetectorConfig(verify_pad=-0.1)
+    with pytest.raises(ValueError, match='full_res_max_px'):
+        face.DetectorConfig(full_res_max_px=-1)
 
 
 def test_tiny_image_has_no_face():

@@ -39,6 +39,7 @@ class ViewClient:
         self.first = {}                    # topic -> first payload
         self.last_s = {}                   # topic -> time.monotonic() of its last message
         self.server_info = None
+        self.statuses = []                 # the server's status messages (errors, warnings)
         self.error = None
         self.connected = threading.Event()
         self._stop = threading.Event()
@@ -101,6 +102,8 @@ class ViewClient:
                     msg = json.loads(frame)
                     if msg['op'] == 'serverInfo':
                         self.server_info = msg
+                    elif msg['op'] == 'status':
+                        self.statuses.append(msg.get('message'))
                     elif msg['op'] == 'advertise':
                         new = []
                         for channel in msg['channels']:

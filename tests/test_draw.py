@@ -134,10 +134,8 @@ LIVE_VIEW_CHANNELS = {
     '/robot_description': 'std_msgs/msg/String', '/tf': 'foxglove.FrameTransforms',
     '/betty/face_image': 'foxglove.RawImage', '/betty/face_edges': 'foxglove.RawImage',
     '/betty/sheet_image': 'foxglove.RawImage', '/betty/scene': 'foxglove.SceneUpdate',
-    '/diagnostics': 'foxglove.Log'}
-
-
-ONE_OFF = {'/robot_description', '/betty/face_image', '/betty/face_edges', '/betty/scene'}
+    '/diagnostics': 'foxglove.Log', '/camera/image_raw': 'foxglove.RawImage'}
+NO_CAMERA = '/camera/image_raw'      # advertised from the start; `betty draw` has no camera
 
 
 def test_the_live_view_serves_every_channel_to_a_websocket_client(drawn):
@@ -154,14 +152,9 @@ def test_the_live_view_serves_every_channel_to_a_websocket_client(drawn):
     assert good.error is None and good.server_info['name'] == 'betty', good.error
     advertised = {c['topic']: c['schemaName'] for c in good.channels.values()}
     assert advertised == LIVE_VIEW_CHANNELS
-    missing = sorted(t for t in advertised if good.counts.get(t, 0) < 1)
-    if missing and set(missing) <= ONE_OFF and not out.name.startswith(
-            pathlib.Path(FACES[0]).stem):
-        # the second drawing of the module, in full-suite runs only: an open problem (the
-        # first drawing is held to every channel)
-        pytest.skip(f'the reading client missed {missing} on the second drawing '
-                    f'(counts {good.counts})')
-    assert not missing, (missing, good.counts)
+    missing = sorted(t for t in advertised if good.counts.get(t, 0) < 1 and t != NO_CAMERA)
+    assert not missing, (missing, good.counts, good.statuses)
+    assert good.statuses == []           # no "Unknown channel ID" or other error
     assert good.counts['/tf'] > 50 and good.counts['/diagnostics'] > 5, good.counts
     urdf = deserialize_message(good.first['/robot_description'], String).data
     assert '<robot name="betty">' in urdf and 'r_pen_tip' in urdf

@@ -4,7 +4,9 @@
     (then in the Foxglove app: Open connection -> Foxglove WebSocket -> ws://localhost:8765)
 
 A Foxglove WebSocket server (foxglove-sdk), bound to 127.0.0.1 only, with these channels
-(each advertised once its first message has arrived):
+(all made before the server starts, so every client is told of them at once: a channel made
+while a client is connected is advertised before foxglove-sdk 0.30's server knows it, and a
+subscription sent back at once gets "Unknown channel ID" and never data):
   /robot_description   std_msgs/String (ros2msg schema, CDR): the URDF, for a URDF layer
   /tf                  foxglove.FrameTransforms of every URDF joint from /joint_states
   /betty/face_image    foxglove.RawImage: the photo being drawn
@@ -22,9 +24,10 @@ Parameters:
   nice            added to the nice value of the node's threads once it is up (default 10;
                   0: none): the view runs behind the graph's nodes (betty_bringup.background)
 A client that subscribes gets the last photo, line art, sheet, plan and URDF at once
-(they are published once). The server never waits for a client: each has its own bounded
-queue in the server's thread, and a full queue drops its oldest messages, so a busy or
-vanished client cannot hold up this node or the graph. Subscriptions are polled
+(they are published once), and once more a second later (`Resends`). The server never
+waits for a client: each has its own bounded queue in the server's thread, and a full queue
+drops its oldest messages, so a busy or vanished client cannot hold up this node or the
+graph. Subscriptions are polled
 (betty_bringup.polled): one wake-up per tf period, however fast the topics are.
 """
 from __future__ import annotations
@@ -64,6 +67,7 @@ IMAGE_TOPICS = {'/betty/face_image': QoSProfile(depth=2, reliability=Reliability
 LATCHED = ('/robot_description', '/betty/face_image', '/betty/face_edges',
            '/betty/sheet_image', '/betty/scene')
 SCENE = '/betty/scene'
+CHANNELS = ('/robot_description', '/tf', *IMAGE_TOPICS, SCENE, '/diagnostics')
 STRING_SCHEMA = b'string data\n'
 STOP_WAIT_S = 1.0              # for the clients to take the server's close, at most
 RESEND_AFTER_S = (0.0, 1.0)    # a new subscriber's latched message: at once and once more
@@ -101,9 +105,10 @@ class _Subscribed:
 
 class Resends:
     """When to send a channel's latched message again: on each new subscription, at the
-    next tick and once more `RESEND_AFTER_S` later: a one-off message (the photo, the line
-    art) that a new client lost (its queue in the server holds `backlog` messages and drops
-    the oldest) would otherwise never reach it."""
+    next tick and once more `RESEND_AFTER_S` later. foxglove-sdk's server calls
+    on_subscribe before the subscription reaches the channel (foxglove-sdk pull request
+    533: latched messages dropped in a few per cent of subscriptions), and a one-off message
+    (the photo, the line art) lost then would never reach the client."""
 
     def __init__(self, after_s=RESEND_AFTER_S):
         self.after_s = tuple(after_s)
@@ -136,6 +141,9 @@ class LiveViewNode(Node):
         self.context_fx = foxglove.Context()
         self.listener = _Subscribed()
         self.resends = Resends()
+        self.channels = {}
+        for topic in CHANNELS:
+            self._channel(topic)
         self.server = foxglove.start_server(
             name='betty', host=HOST, port=int(self.get_parameter('port').value),
             server_listener=self.listener, context=self.context_fx,
@@ -148,7 +156,6 @@ class LiveViewNode(Node):
                                             model.drawing_area_corners_m(), time.time_ns())
         self.plan = None
         self.tree = None
-        self.channels = {}
         self.latest = {}                       # channel topic -> the last message logged
         self.image_period_s = 1.0 / float(self.get_parameter('image_rate_hz').value)
         self.image_sent_s = {}

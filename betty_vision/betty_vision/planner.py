@@ -27,7 +27,9 @@ Two modes:
   `merge_tol_mm`, simplify (Douglas-Peucker, `simplify_tol_mm`), drop strokes shorter
   than `min_stroke_mm`, order them to cut pen-up travel (greedy nearest neighbour with
   reversal from `start_mm`, then 2-opt over the stroke order with reversal and Or-opt
-  moves of runs of up to 3 strokes, in turn until neither improves).
+  moves of runs of up to 3 strokes, in turn until neither improves); then each closed
+  stroke (a filled line's contour, an eye's ring) starts at its point nearest its
+  neighbours and the order is improved again (`rotate_loops`, `loop_rounds` rounds).
 An empty edge image gives an empty Plan whose `message` says so. Nothing here imports rclpy.
 """
 from __future__ import annotations
@@ -57,6 +59,7 @@ class PlannerConfig:
     pen_width_mm: float = 0.5         # line width of the pen (the twin's sheet draws with it)
     fill_bands: bool = True           # lines wider than the pen: drawn as wide, see `bands`
     start_mm: tuple = (0.0, 0.0)      # pen position before the first stroke, sheet mm
+    loop_rounds: int = 2              # rounds of `rotate_loops` (0: closed strokes as traced)
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -71,6 +74,9 @@ class PlannerConfig:
                 raise ValueError(f'{name} must be a finite number >= 0, got {value!r}')
         if self.two_opt_passes < 0:
             raise ValueError(f'two_opt_passes must be >= 0, got {self.two_opt_passes!r}')
+        if isinstance(self.loop_rounds, bool) or not isinstance(self.loop_rounds, int) \
+                or self.loop_rounds < 0:
+            raise ValueError(f'loop_rounds must be an integer >= 0, got {self.loop_rounds!r}')
         if len(self.start_mm) != 2:
             raise ValueError(f'start_mm must be (u, v), got {self.start_mm!r}')
 
@@ -608,6 +614,43 @@ def improve_order(seq, start_mm=(0.0, 0.0), max_passes: int = 30) -> list:
     return seq
 
 
+def _closed(stroke, close_mm: float) -> bool:
+    return (len(stroke) >= 3 and float(np.linalg.norm(stroke[0] - stroke[-1])) <= close_mm
+            and polyline_length(stroke) > 2 * close_mm)
+
+
+def rotate_loops(strokes, close_mm: float, start_mm=(0.0, 0.0), rounds: int = 2,
+                 max_passes: int = 30) -> list:
+    """An order of strokes -> the same strokes, each closed one (ends within close_mm)
+    started at its point nearest to the end of the stroke before it and the start of the one
+    after it, and the order improved again (`improve_order`), `rounds` times; the shortest
+    pen-up travel from start_mm of the rounds (or the order given)."""
+    seq = [np.asarray(s, dtype=float) for s in strokes]
+    loops = [i for i, s in enumerate(seq) if _closed(s, close_mm)]
+    best, best_up = list(seq), pen_up_mm(seq, start_mm)
+    if not loops:
+        return best
+    for _ in range(rounds):
+        for i, s in enumerate(seq):
+            if not _closed(s, close_mm):
+                continue
+            ring = s[:-1] if float(np.linalg.norm(s[0] - s[-1])) < 1e-12 else s
+            cost = np.zeros(len(ring))
+            if i > 0:
+                cost += np.linalg.norm(ring - seq[i - 1][-1], axis=1)
+            elif start_mm is not None:
+                cost += np.linalg.norm(ring - np.asarray(start_mm, dtype=float), axis=1)
+            if i + 1 < len(seq):
+                cost += np.linalg.norm(ring - seq[i + 1][0], axis=1)
+            k = int(np.argmin(cost))
+            seq[i] = np.vstack([ring[k:], ring[:k], ring[k:k + 1]])
+        seq = improve_order(seq, start_mm, max_passes)
+        up = pen_up_mm(seq, start_mm)
+        if up < best_up - 1e-9:
+            best, best_up = list(seq), up
+    return best
+
+
 def pen_up_mm(strokes, start_mm=None) -> float:
     """Pen-up travel between consecutive strokes [mm] (plus from start_mm, if given)."""
     if len(strokes) == 0:
@@ -646,6 +689,9 @@ def plan_strokes(edge_image, mapping: SheetMapping, config: PlannerConfig) -> Pl
     greedy = order_greedy(strokes, config.start_mm)
     greedy_up = pen_up_mm(greedy)
     strokes = improve_order(greedy, config.start_mm, config.two_opt_passes)
+    if config.loop_rounds:
+        strokes = rotate_loops(strokes, config.merge_tol_mm, config.start_mm,
+                               config.loop_rounds, config.two_opt_passes)
     t4 = time.perf_counter()
     stats = {'traced': len(traced), 'strokes': len(strokes),
              'pen_up_greedy_mm': greedy_up, 'pen_up_mm': pen_up_mm(strokes),

@@ -193,6 +193,26 @@ def test_free_start_orders_for_the_travel_between_strokes_only():
         planner.pen_up_mm(planner.two_opt(strokes, None)))
 
 
+def test_a_closed_stroke_starts_where_its_neighbours_are():
+    """A ring between two open strokes: entered at its point nearest to them, it costs no
+    detour; the ring is drawn whole (the same points), and never a longer travel."""
+    t = np.linspace(0, 2 * np.pi, 33)
+    ring = np.c_[50 + 10 * np.cos(t), 10 * np.sin(t)]         # from (60, 0), closed
+    ring[-1] = ring[0]
+    left = np.array([[0.0, -10.0], [38.0, -10.0]])           # ends near (40, -10) ... (50, -10)
+    right = np.array([[52.0, -12.0], [100.0, -12.0]])
+    seq = [left, ring, right]
+    before = planner.pen_up_mm(seq, (0.0, -10.0))
+    out = planner.rotate_loops(seq, 1.2, (0.0, -10.0), rounds=2)
+    after = planner.pen_up_mm(out, (0.0, -10.0))
+    assert after < 0.5 * before
+    drawn = [s for s in out if len(s) == len(ring)][0]
+    assert np.allclose(drawn[0], drawn[-1])
+    assert sorted(map(tuple, np.round(drawn[:-1], 9))) == sorted(map(tuple, np.round(ring[:-1], 9)))
+    assert planner.pen_up_mm(planner.rotate_loops(seq, 1.2, (0.0, -10.0), rounds=0),
+                             (0.0, -10.0)) == pytest.approx(before)
+
+
 def test_or_opt_moves_a_stroke_out_of_the_way():
     # a far stroke sits in the middle of a row of strokes: moving it to the end pays
     row = [np.array([[10.0 * k, 0], [10.0 * k + 5, 0]]) for k in range(6)]
@@ -227,7 +247,8 @@ def test_only_tiny_pieces_say_so(area):
 
 
 @pytest.mark.parametrize('kwargs', [dict(mode='spiral'), dict(pixel_distance=0),
-                                    dict(simplify_tol_mm=-1.0), dict(start_mm=(1.0,))])
+                                    dict(simplify_tol_mm=-1.0), dict(start_mm=(1.0,)),
+                                    dict(loop_rounds=-1), dict(loop_rounds=1.5)])
 def test_bad_config_is_rejected(kwargs):
     with pytest.raises(ValueError):
         planner.PlannerConfig(**kwargs)

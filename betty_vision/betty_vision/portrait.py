@@ -41,7 +41,8 @@ Pipeline (every number below is a field of `PortraitConfig`, set by `detail`):
    darker than `hatch_levels` fractions of the skin's median grey, are hatched at 45 deg in
    bands that never overlap (each darker band twice as dense), each patch one back-and-forth
    stroke (`zigzag`); the lines inside the masses give way to it; the longest patches first
-   within `hatch_budget_s`;
+   within `hatch_budget_s` (or what `time_cap_s` leaves after the lines, if less); a tone
+   that does not fit is hatched twice as sparse, up to twice, before patches are dropped;
 8. the time cap: whatever the budgets left, the whole drawing's estimate stays within
    `time_cap_s`: the pieces holding a feature curve or the outline always, then those on
    the face, longest first, then the rest.
@@ -159,8 +160,8 @@ def config_for(style: str = 'lines', detail: str = 'medium', **fields) -> Portra
         raise ValueError(f'detail must be one of {DETAILS}, got {detail!r}')
     preset = dict(DETAIL_PRESETS[detail])
     if style == 'sketch':          # the tone shares the drawing time with the lines
-        preset['hatch_budget_s'] = 0.3 * preset['line_budget_s']
-        preset['line_budget_s'] *= 0.6
+        preset['hatch_budget_s'] = 0.4 * preset['line_budget_s']
+        preset['line_budget_s'] *= 0.7
     return PortraitConfig(style=style, detail=detail, **{**preset, **fields})
 
 
@@ -708,11 +709,21 @@ def _fit_budget(mask: np.ndarray, config: PortraitConfig, budget_s: float | None
     return keep[labels]
 
 
+def _estimate_s(mask: np.ndarray, config: PortraitConfig) -> float:
+    """The estimated drawing time of a line mask [s] (`pen_path_px`, `piece_cost_s`,
+    `pen_speed_mm_s`)."""
+    mm_per_px = config.sheet_mm / mask.shape[0]
+    _, _, path_px = pen_path_px(mask, config.pen_width_mm / mm_per_px)
+    return float(np.sum(config.piece_cost_s + path_px * mm_per_px / config.pen_speed_mm_s))
+
+
 def _fit_total(art: np.ndarray, keep: np.ndarray, face: np.ndarray, config: PortraitConfig
                ) -> np.ndarray:
     """The whole line art within `time_cap_s`, whatever its layers' budgets left: the pieces
-    that hold a feature curve (`keep`) always, then those that touch the `face`, longest
-    first, then the others, longest first."""
+    that hold a feature curve or the outline (`keep`) always; then those that touch the
+    `face`, longest first, within `face_share` of the cap; then the longest of all the
+    others (hair, a hat, the collar, the tone), so that a drawing over the cap keeps its
+    head as well as its face."""
     mm_per_px = config.sheet_mm / art.shape[0]
     count, labels, path_px = pen_path_px(art, config.pen_width_mm / mm_per_px)
     cost = config.piece_cost_s + path_px * mm_per_px / config.pen_speed_mm_s
@@ -720,13 +731,17 @@ def _fit_total(art: np.ndarray, keep: np.ndarray, face: np.ndarray, config: Port
         return art
     must = np.bincount(labels[keep & art].ravel(), minlength=count)[1:] > 0
     touch = (np.bincount(labels[face & art].ravel(), minlength=count)[1:] > 0) & ~must
-    other = ~must & ~touch
-    order = np.concatenate([idx[np.argsort(-path_px[idx], kind='stable')]
-                            for idx in (np.flatnonzero(touch), np.flatnonzero(other))])
-    order = order[cost[must].sum() + np.cumsum(cost[order]) <= config.time_cap_s]
+    spent = float(cost[must].sum())
+    first = np.flatnonzero(touch)[np.argsort(-path_px[touch], kind='stable')]
+    first = first[spent + np.cumsum(cost[first]) <= config.face_share * config.time_cap_s]
+    spent += float(cost[first].sum())
+    rest = np.setdiff1d(np.flatnonzero(~must), first)
+    rest = rest[np.argsort(-path_px[rest], kind='stable')]
+    rest = rest[spent + np.cumsum(cost[rest]) <= config.time_cap_s]
     kept = np.zeros(count, bool)
     kept[1 + np.flatnonzero(must)] = True
-    kept[1 + order] = True
+    kept[1 + first] = True
+    kept[1 + rest] = True
     return kept[labels]
 
 
@@ -797,8 +812,16 @@ def make(image: np.ndarray, box, config: PortraitConfig = PortraitConfig(),
         art = art | layers['accents']
     if tone:
         keep_out = cv2.dilate((replaced | art).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+        # the tone's time: its budget, or what the cap leaves after the lines if less; a
+        # tone that does not fit is hatched twice as sparse (lighter, but whole), up to twice
+        budget_s = min(config.hatch_budget_s, config.time_cap_s - _estimate_s(art, config))
         hatching = hatch_layer(tone, keep_out, config)
-        hatching = _fit_budget(hatching, config, config.hatch_budget_s)
+        for _ in range(2):
+            if _estimate_s(hatching, config) <= budget_s:
+                break
+            tone = [(region, 2.0 * spacing, angle) for region, spacing, angle in tone]
+            hatching = hatch_layer(tone, keep_out, config)
+        hatching = _fit_budget(hatching, config, max(budget_s, 0.0))
         layers['hatching'] = hatching
         art = art | hatching
     art = _fit_total(art, features | layers.get('outline', False), face_area > 0, config)

@@ -265,3 +265,23 @@ def test_the_whole_drawing_fits_the_time_cap_and_keeps_the_features(astronaut):
     assert _estimate_s(free.line_art > 0, capped_cfg) > 40.0
     assert _estimate_s(capped.line_art > 0, capped_cfg) <= 40.0
     assert (capped.layers['features'] == free.layers['features']).all()
+
+
+def test_a_tone_short_of_time_is_hatched_sparser_but_whole(astronaut):
+    """A hatch budget too small for the tone: the hatching goes twice (or four times) as
+    sparse and still spans the dark masses, instead of a dense patch in one corner."""
+    box = face.detect(astronaut)[0]
+
+    def hatching(budget_s):
+        p = portrait.make(astronaut, box, portrait.config_for(
+            'sketch', hatch_budget_s=budget_s, time_cap_s=1e6))
+        return p.layers['hatching']
+
+    full, short = hatching(500.0), hatching(30.0)
+    assert 0 < short.sum() < 0.6 * full.sum()
+
+    def spread(mask):
+        rows, cols = np.nonzero(mask)
+        return (rows.max() - rows.min()) * (cols.max() - cols.min())
+
+    assert spread(short) >= 0.6 * spread(full)

@@ -626,9 +626,8 @@ def rotate_loops(strokes, close_mm: float, start_mm=(0.0, 0.0), rounds: int = 2,
     after it, and the order improved again (`improve_order`), `rounds` times; the shortest
     pen-up travel from start_mm of the rounds (or the order given)."""
     seq = [np.asarray(s, dtype=float) for s in strokes]
-    loops = [i for i, s in enumerate(seq) if _closed(s, close_mm)]
     best, best_up = list(seq), pen_up_mm(seq, start_mm)
-    if not loops:
+    if not any(_closed(s, close_mm) for s in seq):
         return best
     for _ in range(rounds):
         for i, s in enumerate(seq):

@@ -45,7 +45,7 @@ Pipeline (every number below is a field of `PortraitConfig`, set by `detail`):
    that does not fit is hatched twice as sparse, up to twice, before patches are dropped;
 8. the time cap: whatever the budgets left, the whole drawing's estimate stays within
    `time_cap_s`: the pieces holding a feature curve or the outline always, then those on
-   the face, longest first, then the rest.
+   the face, longest first, within `face_share` of it, then the longest of the rest.
 Output: `Portrait` with the line art ((size_px, size_px) uint8, 255 = ink: the mono8 of
 /betty/face_edges), the subject mask, the landmarks in line-art pixels and the frame in
 photo pixels. Nothing here imports rclpy.
@@ -210,6 +210,14 @@ def crop_frame(image: np.ndarray, frame: tuple, size_px: int) -> tuple:
                             flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
                             borderValue=0) > 0
     return crop, inside
+
+
+def face_hull(points: np.ndarray, size: int) -> np.ndarray:
+    """(68, 2) landmarks in frame pixels -> (size, size) bool: their convex hull, filled."""
+    hull = np.zeros((size, size), np.uint8)
+    cv2.fillConvexPoly(hull, np.round(cv2.convexHull(points.astype(np.float32))).astype(
+        np.int32).reshape(-1, 2), 1)
+    return hull > 0
 
 
 # -- subject mask ----------------------------------------------------------------------------
@@ -491,10 +499,7 @@ def accent_zone(points: np.ndarray, size: int) -> np.ndarray:
         cv2.fillConvexPoly(zone, np.round(hull).astype(np.int32).reshape(-1, 2), 1)
     r = max(1, int(round(ACCENT_GROW * lm.face_width(points))))
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-    hull = np.zeros((size, size), np.uint8)
-    cv2.fillConvexPoly(hull, np.round(cv2.convexHull(points.astype(np.float32))).astype(
-        np.int32).reshape(-1, 2), 1)
-    return (cv2.dilate(zone, kernel) > 0) & (hull > 0)
+    return (cv2.dilate(zone, kernel) > 0) & face_hull(points, size)
 
 
 def accents(norm: np.ndarray, points: np.ndarray, config: PortraitConfig = PortraitConfig()
@@ -600,9 +605,7 @@ def tone_regions(smooth: np.ndarray, subject: np.ndarray, points: np.ndarray,
     dirt, not shadow, at this size."""
     size = smooth.shape[0]
     w = lm.face_width(points)
-    hull = np.zeros((size, size), np.uint8)
-    cv2.fillConvexPoly(hull, np.round(cv2.convexHull(points.astype(np.float32))).astype(
-        np.int32).reshape(-1, 2), 1)
+    hull = face_hull(points, size).astype(np.uint8)
     k = max(1, int(round(0.04 * w)))
     face = cv2.dilate(hull, np.ones((2 * k + 1, 2 * k + 1), np.uint8)) > 0
     chin_y = float(points[8, 1])
@@ -680,64 +683,47 @@ def _thin_off(mask: np.ndarray, face: np.ndarray) -> np.ndarray:
     return (mask & on_face[labels]) | (skeletonize(mask & ~on_face[labels]))
 
 
-def _fit_budget(mask: np.ndarray, config: PortraitConfig, budget_s: float | None = None,
-                face: np.ndarray | None = None) -> np.ndarray:
-    """Keep 8-connected pieces of a line mask within the time budget: the pieces that touch
-    the `face` mask (if given) first, longest first, then the others, longest first. The
-    small lines of the face (an eye's corner, a nostril's wing, a crease) carry more of a
-    likeness than a long lock of hair."""
+def _piece_costs(mask: np.ndarray, config: PortraitConfig) -> tuple:
+    """(N, N) bool lines -> (count, labels, (count - 1,) pen path [px], (count - 1,)
+    estimated drawing time [s]) of each 8-connected piece: a pen lift and travel
+    (`piece_cost_s`), plus its pen path (`pen_path_px`) at `pen_speed_mm_s`."""
     mm_per_px = config.sheet_mm / mask.shape[0]
     count, labels, path_px = pen_path_px(mask, config.pen_width_mm / mm_per_px)
-    if count <= 1:
-        return mask
-    cost = config.piece_cost_s + path_px * mm_per_px / config.pen_speed_mm_s
-    budget_s = config.line_budget_s if budget_s is None else budget_s
-    on_face = np.zeros(count - 1, bool)
-    if face is not None:
-        on_face = np.bincount(labels[face].ravel(), minlength=count)[1:] > 0
-    # the face's pieces first, longest first, within `face_share` of the budget; then the
-    # rest of the budget to the longest of all the others
-    first = np.flatnonzero(on_face)[np.argsort(-path_px[on_face], kind='stable')]
-    first = first[np.cumsum(cost[first]) <= config.face_share * budget_s]
-    rest = np.setdiff1d(np.arange(count - 1), first)
-    rest = rest[np.argsort(-path_px[rest], kind='stable')]
-    spent = float(cost[first].sum())
-    rest = rest[spent + np.cumsum(cost[rest]) <= budget_s]
-    keep = np.zeros(count, bool)
-    keep[1 + first] = True
-    keep[1 + rest] = True
-    return keep[labels]
+    return (count, labels, path_px,
+            config.piece_cost_s + path_px * mm_per_px / config.pen_speed_mm_s)
 
 
 def _estimate_s(mask: np.ndarray, config: PortraitConfig) -> float:
-    """The estimated drawing time of a line mask [s] (`pen_path_px`, `piece_cost_s`,
-    `pen_speed_mm_s`)."""
-    mm_per_px = config.sheet_mm / mask.shape[0]
-    _, _, path_px = pen_path_px(mask, config.pen_width_mm / mm_per_px)
-    return float(np.sum(config.piece_cost_s + path_px * mm_per_px / config.pen_speed_mm_s))
+    """The estimated drawing time of a line mask [s] (`_piece_costs`)."""
+    return float(np.sum(_piece_costs(mask, config)[3]))
 
 
-def _fit_total(art: np.ndarray, keep: np.ndarray, face: np.ndarray, config: PortraitConfig
-               ) -> np.ndarray:
-    """The whole line art within `time_cap_s`, whatever its layers' budgets left: the pieces
-    that hold a feature curve or the outline (`keep`) always; then those that touch the
-    `face`, longest first, within `face_share` of the cap; then the longest of all the
-    others (hair, a hat, the collar, the tone), so that a drawing over the cap keeps its
-    head as well as its face."""
-    mm_per_px = config.sheet_mm / art.shape[0]
-    count, labels, path_px = pen_path_px(art, config.pen_width_mm / mm_per_px)
-    cost = config.piece_cost_s + path_px * mm_per_px / config.pen_speed_mm_s
-    if count <= 1 or cost.sum() <= config.time_cap_s:
-        return art
-    must = np.bincount(labels[keep & art].ravel(), minlength=count)[1:] > 0
-    touch = (np.bincount(labels[face & art].ravel(), minlength=count)[1:] > 0) & ~must
+def _fit_budget(mask: np.ndarray, config: PortraitConfig, budget_s: float | None = None,
+                face: np.ndarray | None = None, keep: np.ndarray | None = None
+                ) -> np.ndarray:
+    """Keep 8-connected pieces of a line mask within the time budget: the pieces that hold
+    a pixel of `keep` (if given) always; then those that touch the `face` mask (if given),
+    longest first, within `face_share` of the budget; then the longest of all the others.
+    The small lines of the face (an eye's corner, a nostril's wing, a crease) carry more of
+    a likeness than a long lock of hair; and a drawing cut to the cap keeps its head (hair,
+    a hat, the tone) as well as its face."""
+    count, labels, path_px, cost = _piece_costs(mask, config)
+    budget_s = config.line_budget_s if budget_s is None else budget_s
+    if count <= 1 or cost.sum() <= budget_s:
+        return mask
+    must = np.zeros(count - 1, bool)
+    if keep is not None:
+        must = np.bincount(labels[keep].ravel(), minlength=count)[1:] > 0
+    on_face = np.zeros(count - 1, bool)
+    if face is not None:
+        on_face = (np.bincount(labels[face].ravel(), minlength=count)[1:] > 0) & ~must
     spent = float(cost[must].sum())
-    first = np.flatnonzero(touch)[np.argsort(-path_px[touch], kind='stable')]
-    first = first[spent + np.cumsum(cost[first]) <= config.face_share * config.time_cap_s]
+    first = np.flatnonzero(on_face)[np.argsort(-path_px[on_face], kind='stable')]
+    first = first[spent + np.cumsum(cost[first]) <= config.face_share * budget_s]
     spent += float(cost[first].sum())
     rest = np.setdiff1d(np.flatnonzero(~must), first)
     rest = rest[np.argsort(-path_px[rest], kind='stable')]
-    rest = rest[spent + np.cumsum(cost[rest]) <= config.time_cap_s]
+    rest = rest[spent + np.cumsum(cost[rest]) <= budget_s]
     kept = np.zeros(count, bool)
     kept[1 + np.flatnonzero(must)] = True
     kept[1 + first] = True
@@ -782,14 +768,12 @@ def make(image: np.ndarray, box, config: PortraitConfig = PortraitConfig(),
     t4 = time.perf_counter()
     timings['fdog_s'] = t4 - t3
     replaced = feature_regions(pts, size, config.features)
-    face_area = np.zeros((size, size), np.uint8)
-    cv2.fillConvexPoly(face_area, np.round(cv2.convexHull(pts.astype(np.float32))).astype(
-        np.int32).reshape(-1, 2), 1)
+    face_area = face_hull(pts, size)
     tone = []
     if config.style == 'sketch':
         # the tone replaces the lines inside the dark masses (hair, brows): their outlines
         # stay, their insides are hatched
-        skin = float(np.median(cv2.GaussianBlur(norm, (0, 0), 2.0)[face_area > 0]))
+        skin = float(np.median(cv2.GaussianBlur(norm, (0, 0), 2.0)[face_area]))
         tone = tone_regions(cv2.GaussianBlur(norm, (0, 0), 2.0).astype(float), subject, pts,
                             skin, config)
         masses = np.zeros((size, size), np.uint8)
@@ -798,8 +782,8 @@ def make(image: np.ndarray, box, config: PortraitConfig = PortraitConfig(),
         found &= ~(cv2.erode(masses, np.ones((5, 5), np.uint8)) > 0)
     found &= ~replaced
     found = _drop_small(found, config.min_line_px)
-    found = _thin_off(found, face_area > 0)
-    found = _fit_budget(found, config, face=face_area > 0)
+    found = _thin_off(found, face_area)
+    found = _fit_budget(found, config, face=face_area)
     features = feature_layer(gray, pts, found, config)
     layers = {'fdog': found, 'features': features}
     art = found | features
@@ -824,7 +808,10 @@ def make(image: np.ndarray, box, config: PortraitConfig = PortraitConfig(),
         hatching = _fit_budget(hatching, config, max(budget_s, 0.0))
         layers['hatching'] = hatching
         art = art | hatching
-    art = _fit_total(art, features | layers.get('outline', False), face_area > 0, config)
+    # the time cap: whatever the layers' budgets left, the pieces that hold a feature curve
+    # or the outline always
+    art = _fit_budget(art, config, config.time_cap_s, face=face_area,
+                      keep=features | layers.get('outline', False))
     layers = {name: layer & art for name, layer in layers.items()}
     timings['lines_s'] = time.perf_counter() - t4
     timings['total_s'] = time.perf_counter() - t0

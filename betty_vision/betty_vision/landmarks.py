@@ -1,11 +1,14 @@
 """68 facial landmarks (iBUG / 300-W order) from a face box: dlib's shape predictor.
 
 The model is `shape_predictor_68_face_landmarks.dat` of the PyPI package
-`face-recognition-models` (bundled, offline); dlib comes from `dlib-bin`. The face box may
-come from any detector (the Haar cascade of `face` here): the predictor is run once on the
-box, then again on the box that its own landmarks imply (dlib's HOG detector frames a face
-from brows to chin; a Haar box sits higher and wider), which makes the points independent
-of the detector that found the face.
+`face-recognition-models` (bundled, offline); dlib comes from `dlib-bin`. The predictor was
+trained on the boxes of dlib's HOG face detector, and it is only as good as the box it
+starts from: on a turned or tilted head, a box a tenth of a face off puts an eye on the
+cheek. So the face box from any detector (the Haar cascade of `face` here) is only where to
+look: dlib's HOG detector runs on the box's neighbourhood (scaled so that the face is about
+`HOG_FACE_PX` wide) and the predictor starts from the box it finds there. When it finds
+none (a face near profile, a face it cannot see), the predictor starts from the given box
+mapped as HOG boxes sit against Haar ones (`HAAR_TO_HOG`).
 
 Index ranges of the 68 points (the iBUG order, also in ../shared/faces/README.md):
 jaw 0-16, right brow 17-21, left brow 22-26 (the sitter's right is the image's left), nose
@@ -50,6 +53,7 @@ def _predictor():
 def load() -> None:
     """Load the model now (about 1 s), so that the first face does not wait for it."""
     _predictor()
+    _detector()
 
 
 def _rectangle(box):
@@ -63,11 +67,47 @@ def _predict(gray: np.ndarray, box) -> np.ndarray:
     return np.array([(p.x, p.y) for p in shape.parts()], dtype=float)
 
 
-def box_from_points(points: np.ndarray) -> tuple:
-    """(68, 2) landmarks -> the (x, y, w, h) box dlib's detector would draw around them.
+# where dlib's HOG box sits against the Haar cascade's box of the same face: its centre
+# `dy` box heights lower, its side `scale` times as long (medians of 142 faces of the bench
+# photos and bench/detector_set, both detectors finding the face)
+HAAR_TO_HOG = {'dy': 0.07, 'scale': 0.94}
+HOG_FACE_PX = 160                  # the box's side as the HOG detector sees it [px]
 
-    dlib's HOG boxes are square, span the jaw's width and run from the brows to the chin.
-    """
+
+@functools.lru_cache(maxsize=1)
+def _detector():
+    import dlib
+    return dlib.get_frontal_face_detector()
+
+
+def hog_box(gray: np.ndarray, box) -> tuple | None:
+    """dlib's HOG face detector on the neighbourhood of an (x, y, w, h) box (half its side
+    around it) -> the box of the largest face it finds there whose centre lies inside `box`,
+    in image pixels, or None."""
+    import cv2
+    x, y, w, h = (float(v) for v in box)
+    side = max(w, h, 1.0)
+    x0, y0 = max(0, int(x - 0.5 * side)), max(0, int(y - 0.5 * side))
+    x1 = min(gray.shape[1], int(np.ceil(x + w + 0.5 * side)))
+    y1 = min(gray.shape[0], int(np.ceil(y + h + 0.5 * side)))
+    if x1 - x0 < 2 or y1 - y0 < 2:
+        return None
+    scale = HOG_FACE_PX / side
+    small = cv2.resize(gray[y0:y1, x0:x1], None, fx=scale, fy=scale,
+                       interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
+    best = None
+    for r in _detector()(np.ascontiguousarray(small), 0):
+        found = (x0 + r.left() / scale, y0 + r.top() / scale, r.width() / scale,
+                 r.height() / scale)
+        cx, cy = found[0] + 0.5 * found[2], found[1] + 0.5 * found[3]
+        if x <= cx <= x + w and y <= cy <= y + h and (best is None or found[2] > best[2]):
+            best = found
+    return best
+
+
+def box_from_points(points: np.ndarray) -> tuple:
+    """(68, 2) landmarks -> the square (x, y, w, h) box around them that spans the jaw's
+    width and runs from the brows to the chin."""
     points = np.asarray(points, dtype=float)
     x0, x1 = points[JAW, 0].min(), points[JAW, 0].max()
     y0 = min(points[BROW_R, 1].min(), points[BROW_L, 1].min())
@@ -83,8 +123,13 @@ def locate(gray: np.ndarray, box) -> np.ndarray:
     if gray.ndim != 2 or gray.dtype != np.uint8:
         raise ValueError(f'landmarks need an (H, W) uint8 grey image, got {gray.shape} '
                          f'{gray.dtype}')
-    points = _predict(gray, box)
-    return _predict(gray, box_from_points(points))
+    start = hog_box(gray, box)
+    if start is None:
+        x, y, w, h = (float(v) for v in box)
+        side = HAAR_TO_HOG['scale'] * max(w, h)
+        cx, cy = x + 0.5 * w, y + 0.5 * h + HAAR_TO_HOG['dy'] * h
+        start = (cx - 0.5 * side, cy - 0.5 * side, side, side)
+    return _predict(gray, start)
 
 
 def eye_centres(points: np.ndarray) -> np.ndarray:

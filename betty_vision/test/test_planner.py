@@ -281,8 +281,11 @@ def test_smoothing_removes_the_pixel_staircase(astronaut, area):
     art = portrait.make(astronaut, face.detect(astronaut)[0]).line_art
     raw = planner.plan(art, area, planner.PlannerConfig(smooth_mm=0.0))
     smooth = planner.plan(art, area)
-    assert _staircase_share(raw.strokes) > 0.1           # traced pixels: ~30 % of the turns
-    assert _staircase_share(smooth.strokes) < 0.03
+    raw_share = _staircase_share(raw.strokes)
+    assert raw_share > 0.1                               # traced pixels: ~25 % of the turns
+    # what is left is the tight turns of small loops (an iris, a filled blob's contour), not
+    # steps: 0.13 of the raw share at smooth_mm 0.5, 0.17 at 0.3, 0.30 at 0.2
+    assert _staircase_share(smooth.strokes) < 0.15 * raw_share
 
 
 def test_smoothing_keeps_the_ends_and_the_shape():

@@ -16,7 +16,9 @@ Pipeline (every number below is a field of `PortraitConfig`, set by `detail`):
    kept inside the subject (plus a 2 px rim so that the silhouette line survives); pieces
    shorter than `min_line_px` dropped. The pieces that touch the face keep their width (the
    planner fills lines wider than the pen: a dark brow, the shadowed side of the nose are
-   wide lines), the others are thinned to centre lines, hairline. Then pieces are dropped
+   wide lines) where the photo is dark (`weight_dark` x the skin's grey), the others are
+   thinned to centre lines, hairline: a line's weight follows the photo's tone, so a
+   blonde's brow stays light. Then pieces are dropped
    until the estimated drawing time fits `line_budget_s`: the face's own lines first,
    longest first, within `face_share` of it, then the longest of the rest;
 5. features from the landmarks, drawn as smooth curves (Catmull-Rom through the points),
@@ -80,6 +82,8 @@ class PortraitConfig:
     grabcut_context: float = 1.4     # ... on this multiple of the frame around it
     grabcut_iterations: int = 4
     fdog_tau: float = 0.5            # FDoG line threshold (lower: fewer lines)
+    weight_dark: float = 0.65        # a face line keeps its width where the photo's grey is
+    #                                  below this x the skin's median grey (else: centre line)
     fdog_sigma_c_px: float = 1.0
     fdog_sigma_m_px: float = 3.0
     min_line_px: int = 14            # FDoG pieces with fewer pixels are dropped
@@ -90,14 +94,15 @@ class PortraitConfig:
     hatch_min_px: float = 4.0        # shorter hatch lines are dropped [px]
     # drawing-time budget of the FDoG lines (the features are always drawn): the smallest
     # pieces go first until the estimate fits. Estimate per piece: a pen lift and travel
-    # (`piece_cost_s`), plus its length at `pen_speed_mm_s` (corners included)
-    line_budget_s: float = 55.0
+    # (`lift_cost_s`) per stroke it is drawn in, plus its pen path at `pen_speed_mm_s`
+    # (corners included)
+    line_budget_s: float = 58.0
     face_share: float = 0.7          # share of line_budget_s the face's own lines come first in
     hatch_budget_s: float = 30.0     # the same for the hatching of 'sketch' (longest first)
-    piece_cost_s: float = 0.3        # fitted to betty_kinematics.trajectory's timing on the
-    pen_speed_mm_s: float = 32.0     # bench portraits (blended lifts, time-optimal speeds,
-    #                                  filled lines): it runs up to 13 % short
-    time_cap_s: float = 78.0         # the whole drawing's estimate (under 90 s of robot time)
+    lift_cost_s: float = 0.36        # fitted to betty_kinematics.trajectory's timing on the
+    pen_speed_mm_s: float = 36.0     # bench portraits (blended lifts, time-optimal speeds,
+    #                                  filled lines, 4 configurations): up to 10 % short
+    time_cap_s: float = 80.0         # the whole drawing's estimate (under 90 s of robot time)
     sheet_mm: float = 120.0          # side of the drawing area the art is mapped onto [mm]
     pen_width_mm: float = 0.5        # the pen's line width (lines wider are filled) [mm]
     features: tuple = ('eyes', 'lips', 'nostrils', 'brows', 'jaw', 'outline')  # always drawn
@@ -119,7 +124,8 @@ class PortraitConfig:
                 not 64 <= size <= 2048:
             raise ValueError(f'size_px must be an integer in [64, 2048], got {size!r}')
         for name in ('frame_side', 'fdog_sigma_c_px', 'fdog_sigma_m_px', 'iris_frac',
-                     'hatch_spacing_px', 'accent_sigma_px', 'accent_max_area'):
+                     'hatch_spacing_px', 'accent_sigma_px', 'accent_max_area',
+                     'pen_speed_mm_s'):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
@@ -134,6 +140,9 @@ class PortraitConfig:
                 self.accent_open_px, (int, np.integer)) or not 0 <= self.accent_open_px <= 8:
             raise ValueError(f'accent_open_px must be an integer in [0, 8], '
                              f'got {self.accent_open_px!r}')
+        if not (np.isfinite(self.weight_dark) and self.weight_dark >= 0):
+            raise ValueError(f'weight_dark must be a finite number >= 0, got '
+                             f'{self.weight_dark!r}')
         if self.min_line_px < 0 or self.hatch_min_px < 0:
             raise ValueError('min_line_px and hatch_min_px must be >= 0')
         if not all(0 < v < 1.5 for v in self.hatch_levels):
@@ -143,13 +152,13 @@ class PortraitConfig:
 # detail -> the fields it sets (a user's explicit fields win, see `config_for`)
 DETAIL_PRESETS = {
     'low': {'size_px': 256, 'fdog_tau': 0.35, 'fdog_sigma_c_px': 1.2, 'min_line_px': 24,
-            'hatch_levels': (0.55,), 'hatch_spacing_px': 4.0, 'line_budget_s': 28.0,
+            'hatch_levels': (0.55,), 'hatch_spacing_px': 4.0, 'line_budget_s': 30.0,
             'accent_budget_s': 6.0},
     'medium': {'size_px': 320, 'fdog_tau': 0.5, 'fdog_sigma_c_px': 1.0, 'min_line_px': 14,
-               'hatch_levels': (0.62, 0.38), 'hatch_spacing_px': 4.0, 'line_budget_s': 55.0,
+               'hatch_levels': (0.62, 0.38), 'hatch_spacing_px': 4.0, 'line_budget_s': 58.0,
                'accent_budget_s': 12.0},
     'high': {'size_px': 400, 'fdog_tau': 0.65, 'fdog_sigma_c_px': 1.0, 'min_line_px': 10,
-             'hatch_levels': (0.7, 0.45, 0.3), 'hatch_spacing_px': 4.0, 'line_budget_s': 76.0,
+             'hatch_levels': (0.7, 0.45, 0.3), 'hatch_spacing_px': 4.0, 'line_budget_s': 80.0,
              'accent_budget_s': 16.0},
 }
 
@@ -662,14 +671,22 @@ def _drop_small(mask: np.ndarray, min_px: int) -> np.ndarray:
 
 def pen_path_px(mask: np.ndarray, pen_px: float) -> tuple:
     """(N, N) bool lines -> (count, labels, (count - 1,) pen path of each 8-connected piece
-    [px]) as the planner draws it (`planner.bands`): a thin piece along its centre line,
-    a piece wider than the pen by contours that fill it (about its area / pen_px)."""
+    [px], (count - 1,) pen lifts of each piece) as the planner draws it (`planner.bands`): a
+    thin piece along its centre line, a piece wider than the pen by contours that fill it
+    (about its area / pen_px). Lifts: the centre-line strokes `planner.trace` makes of the
+    skeleton the contours leave (a branch is a stroke of its own), at least one; a fill's
+    nested contours follow each other with next to no travel and add none."""
     count, labels, _, _, wide = planner.pieces(mask, pen_px)
     if count <= 1:
-        return count, labels, np.zeros(0)
-    centre = np.bincount(labels[skeletonize(mask > 0)], minlength=count)[1:].astype(float)
+        return count, labels, np.zeros(0), np.zeros(0)
+    skeleton = skeletonize(mask > 0)
+    centre = np.bincount(labels[skeleton], minlength=count)[1:].astype(float)
     area = np.bincount(labels.ravel(), minlength=count)[1:].astype(float)
-    return count, labels, np.where(wide[1:], np.maximum(centre, area / pen_px), centre)
+    _, covered = planner.bands(mask, pen_px)
+    starts = np.array([line[0] for line in planner.trace(skeleton & ~covered)]).reshape(-1, 2)
+    lifts = np.bincount(labels[starts[:, 0], starts[:, 1]], minlength=count)[1:]
+    return (count, labels, np.where(wide[1:], np.maximum(centre, area / pen_px), centre),
+            np.maximum(lifts, 1).astype(float))
 
 
 def _thin_off(mask: np.ndarray, face: np.ndarray) -> np.ndarray:
@@ -683,14 +700,28 @@ def _thin_off(mask: np.ndarray, face: np.ndarray) -> np.ndarray:
     return (mask & on_face[labels]) | (skeletonize(mask & ~on_face[labels]))
 
 
+def _weight_by_tone(mask: np.ndarray, gray: np.ndarray, face: np.ndarray, dark: float
+                    ) -> np.ndarray:
+    """A line's weight follows the photo's tone: the lines keep their width only where the
+    frame's grey (smoothed 1 px) is below `dark` x the skin's median grey, the rest is drawn
+    as centre lines. FDoG runs on contrast-normalised grey, which makes a blonde's brow or
+    the edge of a lit cheek as wide a line as a dark brow; drawn so, a light face gets a
+    heavy stare. The lash line, a dark brow, the shadowed side of the nose keep their
+    weight."""
+    smooth = cv2.GaussianBlur(gray, (0, 0), 1.0).astype(float)
+    skin = float(np.median(smooth[face])) if face.any() else float(np.median(smooth))
+    return skeletonize(mask) | (mask & (smooth < dark * skin))
+
+
 def _piece_costs(mask: np.ndarray, config: PortraitConfig) -> tuple:
     """(N, N) bool lines -> (count, labels, (count - 1,) pen path [px], (count - 1,)
     estimated drawing time [s]) of each 8-connected piece: a pen lift and travel
-    (`piece_cost_s`), plus its pen path (`pen_path_px`) at `pen_speed_mm_s`."""
+    (`lift_cost_s`) per stroke it is drawn in, plus its pen path at `pen_speed_mm_s`
+    (`pen_path_px`)."""
     mm_per_px = config.sheet_mm / mask.shape[0]
-    count, labels, path_px = pen_path_px(mask, config.pen_width_mm / mm_per_px)
+    count, labels, path_px, lifts = pen_path_px(mask, config.pen_width_mm / mm_per_px)
     return (count, labels, path_px,
-            config.piece_cost_s + path_px * mm_per_px / config.pen_speed_mm_s)
+            config.lift_cost_s * lifts + path_px * mm_per_px / config.pen_speed_mm_s)
 
 
 def _estimate_s(mask: np.ndarray, config: PortraitConfig) -> float:
@@ -783,6 +814,7 @@ def make(image: np.ndarray, box, config: PortraitConfig = PortraitConfig(),
     found &= ~replaced
     found = _drop_small(found, config.min_line_px)
     found = _thin_off(found, face_area)
+    found = _weight_by_tone(found, gray, face_area, config.weight_dark)
     found = _fit_budget(found, config, face=face_area)
     features = feature_layer(gray, pts, found, config)
     layers = {'fdog': found, 'features': features}

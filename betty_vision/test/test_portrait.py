@@ -180,7 +180,8 @@ def test_catmull_rom_passes_through_its_points():
 @pytest.mark.parametrize('kwargs', [{'style': 'crayon'}, {'detail': 'max'}, {'size_px': 10},
                                     {'fdog_tau': 1.5}, {'iris_frac': 0.0},
                                     {'accent_open_px': -1}, {'accent_sharpen': float('nan')},
-                                    {'accent_max_area': 0.0}])
+                                    {'accent_max_area': 0.0}, {'weight_dark': float('nan')},
+                                    {'pen_speed_mm_s': 0.0}])
 def test_bad_config_is_rejected(kwargs):
     with pytest.raises(ValueError):
         portrait.PortraitConfig(**kwargs)
@@ -202,6 +203,45 @@ def test_the_face_has_the_weight_and_the_rest_is_hairline(astronaut):
     assert (skeletonize(off) == off).all()                   # one pixel wide
     wide = cv2.distanceTransform(np.pad(touching, 1).astype(np.uint8), cv2.DIST_L2, 5) >= 2
     assert wide.any()                                        # the face keeps its weight
+
+
+def test_a_line_keeps_its_width_only_where_the_photo_is_dark(astronaut):
+    """Two 7 px wide lines on skin of grey 200: the dark one (60) keeps its width, the
+    light one (170, a blonde's brow) becomes its centre line; on the astronaut, the wide
+    lines of the face lie on dark grey."""
+    from skimage.morphology import skeletonize
+    gray = np.full((80, 80), 200, np.uint8)
+    mask = np.zeros((80, 80), bool)
+    gray[20:27, 10:70], mask[20:27, 10:70] = 60, True
+    gray[50:57, 10:70], mask[50:57, 10:70] = 170, True
+    face_area = np.ones((80, 80), bool)
+    out = portrait._weight_by_tone(mask, gray, face_area, 0.65)
+    assert (out[21:26, 11:69]).all()                       # blurred at its very rim
+    light = out[40:70]
+    assert light.any() and (skeletonize(light) == light).all()
+    p = portrait.make(astronaut, face.detect(astronaut)[0])
+    crop, _ = portrait.crop_frame(astronaut, p.frame, p.line_art.shape[0])
+    grey = cv2.GaussianBlur(cv2.cvtColor(crop, cv2.COLOR_BGR2GRAY), (0, 0), 1.0)
+    fdog = p.layers['fdog']
+    wide = fdog & ~skeletonize(fdog)
+    hull = portrait.face_hull(p.points, fdog.shape[0])
+    assert wide.any() and np.median(grey[wide]) < 0.65 * np.median(grey[hull])
+
+
+def test_the_time_estimate_counts_a_lift_per_traced_stroke():
+    """A straight line is one stroke, a Y two (one through the fork, one branch), a filled
+    disc one (its contours follow each other)."""
+    line = np.zeros((60, 60), bool)
+    line[30, 5:55] = True
+    y = np.zeros((60, 60), bool)
+    y[30:55, 30] = True
+    for k in range(20):
+        y[30 - k, 30 - k] = y[30 - k, 30 + k] = True
+    disc = cv2.circle(np.zeros((60, 60), np.uint8), (30, 30), 12, 1, -1) > 0
+    for mask, lifts in ((line, 1), (y, 2), (disc, 1)):
+        count, _, path_px, got = portrait.pen_path_px(mask, 1.5)
+        assert count == 2 and got.tolist() == [lifts], (lifts, got)
+    assert portrait.pen_path_px(disc, 1.5)[2][0] > disc.sum() / 1.5 - 1
 
 
 def test_a_tight_budget_keeps_the_face_lines_first(astronaut):
@@ -231,8 +271,8 @@ def test_the_same_photo_gives_the_same_portrait(astronaut):
 
 def _estimate_s(mask, config):
     mm_per_px = config.sheet_mm / mask.shape[0]
-    _, _, path_px = portrait.pen_path_px(mask, config.pen_width_mm / mm_per_px)
-    return float(np.sum(config.piece_cost_s + path_px * mm_per_px / config.pen_speed_mm_s))
+    _, _, path_px, lifts = portrait.pen_path_px(mask, config.pen_width_mm / mm_per_px)
+    return float(np.sum(config.lift_cost_s * lifts + path_px * mm_per_px / config.pen_speed_mm_s))
 
 
 def test_accents_are_the_darkest_spots_by_the_features(astronaut):

@@ -236,8 +236,8 @@ def pieces(binary, pen_px: float) -> tuple:
     count, labels = cv2.connectedComponents(mask, connectivity=8)
     dist = cv2.distanceTransform(np.pad(mask, 1), cv2.DIST_L2, 5)[1:-1, 1:-1]
     d_max = np.zeros(count)
-    np.maximum.at(d_max, labels.ravel(), dist.ravel())
-    d_max[0] = 0.0
+    ink = mask > 0
+    np.maximum.at(d_max, labels[ink], dist[ink])
     return count, labels, dist, d_max, d_max >= 1.0 + 0.5 * pen_px
 
 

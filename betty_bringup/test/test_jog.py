@@ -162,7 +162,9 @@ def test_betty_jog_moves_the_joint_and_the_wall_refuses_it(twin_domain):
         mark = len(term.text)
         term.press('+')                    # 0.4 rad on from where it stood: clear of the wall
         goal = float(term.read_until(r'goal ([-+.\d]+) rad', since=mark).group(1))
-        assert goal == pytest.approx(start + 0.4, abs=1e-3)
+        # both are printed to 3 decimals, and the joint may settle between the reading and
+        # the key: a step of 0.4 rad, not of another size
+        assert goal == pytest.approx(start + 0.4, abs=5e-3)
         deadline = time.monotonic() + 20.0
         at = start
         while time.monotonic() < deadline and abs(at - goal) > 0.03:

@@ -101,7 +101,7 @@ class PortraitConfig:
     hatch_budget_s: float = 30.0     # the same for the hatching of 'sketch' (longest first)
     lift_cost_s: float = 0.36        # fitted to betty_kinematics.trajectory's timing on the
     pen_speed_mm_s: float = 36.0     # bench portraits (blended lifts, time-optimal speeds,
-    #                                  filled lines, 4 configurations): up to 10 % short
+    #                                  filled lines, 5 configurations): up to 10 % short
     time_cap_s: float = 80.0         # the whole drawing's estimate (under 90 s of robot time)
     sheet_mm: float = 120.0          # side of the drawing area the art is mapped onto [mm]
     pen_width_mm: float = 0.5        # the pen's line width (lines wider are filled) [mm]
@@ -140,9 +140,10 @@ class PortraitConfig:
                 self.accent_open_px, (int, np.integer)) or not 0 <= self.accent_open_px <= 8:
             raise ValueError(f'accent_open_px must be an integer in [0, 8], '
                              f'got {self.accent_open_px!r}')
-        if not (np.isfinite(self.weight_dark) and self.weight_dark >= 0):
-            raise ValueError(f'weight_dark must be a finite number >= 0, got '
-                             f'{self.weight_dark!r}')
+        for name in ('weight_dark', 'lift_cost_s'):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f'{name} must be a finite number >= 0, got {value!r}')
         if self.min_line_px < 0 or self.hatch_min_px < 0:
             raise ValueError('min_line_px and hatch_min_px must be >= 0')
         if not all(0 < v < 1.5 for v in self.hatch_levels):

@@ -181,7 +181,7 @@ def test_catmull_rom_passes_through_its_points():
                                     {'fdog_tau': 1.5}, {'iris_frac': 0.0},
                                     {'accent_open_px': -1}, {'accent_sharpen': float('nan')},
                                     {'accent_max_area': 0.0}, {'weight_dark': float('nan')},
-                                    {'pen_speed_mm_s': 0.0}])
+                                    {'pen_speed_mm_s': 0.0}, {'lift_cost_s': -1.0}])
 def test_bad_config_is_rejected(kwargs):
     with pytest.raises(ValueError):
         portrait.PortraitConfig(**kwargs)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import functools
 
+import cv2
 import numpy as np
 
 JAW = np.arange(0, 17)
@@ -84,7 +85,6 @@ def hog_box(gray: np.ndarray, box) -> tuple | None:
     """dlib's HOG face detector on the neighbourhood of an (x, y, w, h) box (half its side
     around it) -> the box of the largest face it finds there whose centre lies inside `box`,
     in image pixels, or None."""
-    import cv2
     x, y, w, h = (float(v) for v in box)
     side = max(w, h, 1.0)
     x0, y0 = max(0, int(x - 0.5 * side)), max(0, int(y - 0.5 * side))
@@ -103,18 +103,6 @@ def hog_box(gray: np.ndarray, box) -> tuple | None:
         if x <= cx <= x + w and y <= cy <= y + h and (best is None or found[2] > best[2]):
             best = found
     return best
-
-
-def box_from_points(points: np.ndarray) -> tuple:
-    """(68, 2) landmarks -> the square (x, y, w, h) box around them that spans the jaw's
-    width and runs from the brows to the chin."""
-    points = np.asarray(points, dtype=float)
-    x0, x1 = points[JAW, 0].min(), points[JAW, 0].max()
-    y0 = min(points[BROW_R, 1].min(), points[BROW_L, 1].min())
-    y1 = points[JAW, 1].max()
-    side = max(x1 - x0, y1 - y0)
-    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
-    return (cx - 0.5 * side, cy - 0.5 * side, side, side)
 
 
 def locate(gray: np.ndarray, box) -> np.ndarray:

@@ -805,9 +805,9 @@ def make(image: np.ndarray, box, config: PortraitConfig = PortraitConfig(),
     if config.style == 'sketch':
         # the tone replaces the lines inside the dark masses (hair, brows): their outlines
         # stay, their insides are hatched
-        skin = float(np.median(cv2.GaussianBlur(norm, (0, 0), 2.0)[face_area]))
-        tone = tone_regions(cv2.GaussianBlur(norm, (0, 0), 2.0).astype(float), subject, pts,
-                            skin, config)
+        blurred = cv2.GaussianBlur(norm, (0, 0), 2.0)
+        skin = float(np.median(blurred[face_area]))
+        tone = tone_regions(blurred.astype(float), subject, pts, skin, config)
         masses = np.zeros((size, size), np.uint8)
         for region, _, _ in tone:
             masses |= region.astype(np.uint8)

@@ -12,6 +12,16 @@ SHARED_FACES = pathlib.Path(__file__).resolve().parents[3] / 'shared' / 'faces'
 DEV_SET = pathlib.Path(__file__).resolve().parents[2] / 'bench' / 'portraits'
 
 
+def _box_around(points):
+    """The square (x, y, w, h) box that spans the jaw's width, brows to chin."""
+    x0, x1 = points[lm.JAW, 0].min(), points[lm.JAW, 0].max()
+    y0 = min(points[lm.BROW_R, 1].min(), points[lm.BROW_L, 1].min())
+    y1 = points[lm.JAW, 1].max()
+    side = max(x1 - x0, y1 - y0)
+    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+    return (cx - 0.5 * side, cy - 0.5 * side, side, side)
+
+
 def _read_pts(path):
     lines = path.read_text().split('{')[1].split('}')[0].split()
     return np.array(lines, dtype=float).reshape(-1, 2)
@@ -30,7 +40,7 @@ def test_points_match_the_hand_annotation(name, start):
         pytest.skip(f'{photo} is not on this machine')
     truth = _read_pts(photo.with_suffix('.pts'))
     gray = cv2.imread(str(photo), cv2.IMREAD_GRAYSCALE)
-    x, y, w, h = lm.box_from_points(truth)
+    x, y, w, h = _box_around(truth)
     box = ((x + 0.1 * w, y - 0.1 * h, w * 1.1, h * 1.1) if start == 'shifted annotation box'
            else face.detect_photo(cv2.imread(str(photo)))[0])
     found = lm.locate(gray, box)

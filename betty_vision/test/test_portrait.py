@@ -269,12 +269,6 @@ def test_the_same_photo_gives_the_same_portrait(astronaut):
     assert (first.line_art == second.line_art).all()
 
 
-def _estimate_s(mask, config):
-    mm_per_px = config.sheet_mm / mask.shape[0]
-    _, _, path_px, lifts = portrait.pen_path_px(mask, config.pen_width_mm / mm_per_px)
-    return float(np.sum(config.lift_cost_s * lifts + path_px * mm_per_px / config.pen_speed_mm_s))
-
-
 def test_accents_are_the_darkest_spots_by_the_features(astronaut):
     """Accents: small dark patches of the photo near eyes, brows, nose and mouth, filled
     (wider than the pen); none with accents=False."""
@@ -302,8 +296,8 @@ def test_the_whole_drawing_fits_the_time_cap_and_keeps_the_features(astronaut):
     capped_cfg = portrait.config_for(line_budget_s=500.0, accent_budget_s=500.0,
                                      time_cap_s=40.0)
     capped = portrait.make(astronaut, box, capped_cfg)
-    assert _estimate_s(free.line_art > 0, capped_cfg) > 40.0
-    assert _estimate_s(capped.line_art > 0, capped_cfg) <= 40.0
+    assert portrait._estimate_s(free.line_art > 0, capped_cfg) > 40.0
+    assert portrait._estimate_s(capped.line_art > 0, capped_cfg) <= 40.0
     assert (capped.layers['features'] == free.layers['features']).all()
 
 

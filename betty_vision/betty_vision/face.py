@@ -21,6 +21,15 @@ fewer false ones, eight or more times faster (`bench/vision.py`), in two steps:
    box (grown by `verify_pad`, resampled so that the face spans `verify_face_px`) with the
    lenient score threshold `verify_threshold`. Boxes it sees no face in are dropped: the
    Haar cascade fires on regular textures (knitwear, foliage, cells) that HOG does not.
+   A weak HOG face (score below `verify_anywhere_threshold`) verifies the box only if it
+   is the box's own: its centre within `verify_centre` x w of the box's centre on each
+   axis. At the lenient threshold HOG also finds weak faces (scores -0.65 to -1) in the
+   grown region of a false box: in the twin's head camera the cascade fires on the space
+   shuttle beside Eileen Collins in 1 frame of 20, with a box larger than her face, and
+   HOG "verified" it with a face 0.3-0.5 w off its centre. On true faces the centre of
+   HOG's face lies within 0.12 w (x) and 0.15 w (y) of the box's (99 % of 617 boxes of
+   bench/detector_set, LFW and twin frames); the exception is a tilted head whose Haar box
+   sits on the brow (einstein: 0.41 w lower, score -0.28), which the stronger score keeps.
 Faces smaller than `min_face_px` are out of scope by design (a sitter in front of the
 robot's camera fills far more than 1/6 of the frame height).
 
@@ -53,6 +62,8 @@ class DetectorConfig:
     verify_face_px: float = 80.0       # face size at which HOG looks (its window is 80 px)
     verify_pad: float = 0.3            # HOG's region: the box grown by this x w each side
     verify_threshold: float = -1.0     # HOG score threshold (dlib's own default is 0)
+    verify_centre: float = 0.25        # a weak HOG face's centre this x w of the box's
+    verify_anywhere_threshold: float = -0.5  # HOG faces this strong verify off centre too
     full_res_max_px: int = 240         # images this small (short side) are not downscaled
 
     def __post_init__(self):
@@ -69,6 +80,10 @@ class DetectorConfig:
                              f'got {self.verify_face_px!r}')
         if not self.verify_pad >= 0:
             raise ValueError(f'verify_pad must be >= 0, got {self.verify_pad!r}')
+        if not self.verify_centre >= 0:
+            raise ValueError(f'verify_centre must be >= 0, got {self.verify_centre!r}')
+        if self.verify_anywhere_threshold != self.verify_anywhere_threshold:
+            raise ValueError('verify_anywhere_threshold must be a number, got nan')
         value = self.full_res_max_px
         if isinstance(value, bool) or not isinstance(value, int) or value < 0:
             raise ValueError(f'full_res_max_px must be an integer >= 0, got {value!r}')
@@ -191,7 +206,9 @@ def _inside(a, b) -> bool:
 
 
 def hog_sees_a_face(gray: np.ndarray, box, config: DetectorConfig = DEFAULT_CONFIG) -> bool:
-    """Whether dlib's HOG detector finds a face around `box` (x, y, w, h) of a grey image."""
+    """Whether dlib's HOG detector finds a face around `box` (x, y, w, h) of a grey image:
+    a face of score `verify_anywhere_threshold` or more, or a weaker one centred on the box
+    (`verify_centre`)."""
     height, width = gray.shape
     x, y, w, h = box
     pad_x, pad_y = config.verify_pad * w, config.verify_pad * h
@@ -203,8 +220,13 @@ def hog_sees_a_face(gray: np.ndarray, box, config: DetectorConfig = DEFAULT_CONF
         return False
     roi = cv2.resize(gray[y0:y1, x0:x1], size,
                      interpolation=cv2.INTER_AREA if k < 1 else cv2.INTER_LINEAR)
-    rects, _, _ = hog_detector().run(roi, 0, config.verify_threshold)
-    return len(rects) > 0
+    rects, scores, _ = hog_detector().run(roi, 0, config.verify_threshold)
+    # the box's centre in the region's resampled pixels: a weak face must sit on it
+    cx, cy, reach = (x + 0.5 * w - x0) * k, (y + 0.5 * h - y0) * k, config.verify_centre * w * k
+    return any(score >= config.verify_anywhere_threshold
+               or (abs(0.5 * (r.left() + r.right()) - cx) <= reach
+                   and abs(0.5 * (r.top() + r.bottom()) - cy) <= reach)
+               for r, score in zip(rects, scores))
 
 
 def largest(boxes):

@@ -11,6 +11,7 @@ from betty_vision import face
 REPO = pathlib.Path(__file__).resolve().parents[2]
 DETECTOR_SET = REPO / 'bench' / 'detector_set'
 PORTRAITS = REPO / 'bench' / 'portraits'
+DATA = pathlib.Path(__file__).resolve().parent / 'data'
 
 
 @pytest.fixture(scope='module')
@@ -84,6 +85,36 @@ def test_hog_verification_drops_the_boxes_on_a_knitted_sweater():
     assert len(kept) <= len(sweater) // 4
     assert all(not face.hog_sees_a_face(photo, b) for b in sweater if b not in kept)
     assert face.hog_sees_a_face(photo, head)
+
+
+@pytest.mark.parametrize('sim_time', ['5.6', '9.6'])
+def test_a_false_box_beside_the_face_is_not_verified_off_its_centre(sim_time):
+    """Two frames of the twin's head camera (data/README.md): the scan fires on the shuttle
+    beside Eileen Collins with a box larger than her face (it would be drawn, the largest),
+    and the lenient HOG check finds a weak face in that box's grown region, off its
+    centre. Only her face is kept."""
+    frame = cv2.imread(str(DATA / f'twin_head_camera_{sim_time}s.png'), cv2.IMREAD_COLOR)
+    gray = face.to_gray(frame)
+    truth = [(r.left(), r.top(), r.width(), r.height()) for r in face.hog_detector()(gray, 1)]
+    assert len(truth) == 1
+    anywhere = face.DetectorConfig(verify_centre=float('inf'))
+    shuttle = [b for b in face.detect(gray, anywhere) if face.iou(b, truth[0]) < 0.2]
+    assert len(shuttle) == 1 and shuttle[0][2] > truth[0][2]
+    assert not face.hog_sees_a_face(gray, shuttle[0])
+    boxes = face.detect(gray)
+    assert len(boxes) == 1 and face.iou(boxes[0], truth[0]) > 0.5
+
+
+@pytest.mark.parametrize('name', ['obama.jpg', 'katherine_maher.jpg'])
+def test_a_strong_face_off_the_box_centre_still_verifies_it(name):
+    """A box on the brow, as the cascade frames a tilted head (einstein.jpg: 0.41 w above
+    HOG's face): the clear face below its centre verifies it; a weak one would not."""
+    gray = cv2.imread(str(PORTRAITS / name), cv2.IMREAD_GRAYSCALE)
+    x, y, w, h = face.detect(gray)[0]
+    on_the_brow = (x, int(y - 0.35 * w), w, h)
+    assert face.hog_sees_a_face(gray, on_the_brow)
+    weak_only = face.DetectorConfig(verify_anywhere_threshold=float('inf'))
+    assert not face.hog_sees_a_face(gray, on_the_brow, weak_only)
 
 
 def test_cascade_is_the_papers():
@@ -190,6 +221,10 @@ def test_bad_arguments_are_named():
         face.DetectorConfig(verify_face_px=40)
     with pytest.raises(ValueError, match='verify_pad'):
         face.DetectorConfig(verify_pad=-0.1)
+    with pytest.raises(ValueError, match='verify_centre'):
+        face.DetectorConfig(verify_centre=float('nan'))
+    with pytest.raises(ValueError, match='verify_anywhere_threshold'):
+        face.DetectorConfig(verify_anywhere_threshold=float('nan'))
     with pytest.raises(ValueError, match='full_res_max_px'):
         face.DetectorConfig(full_res_max_px=-1)
 

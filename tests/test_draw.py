@@ -553,6 +553,10 @@ def test_the_twins_head_camera_draws_the_sitter_twice_on_clean_sheets(tmp_path):
         assert json.loads((tmp_path / str(k) / 'report.json').read_text())['collisions'] == []
     assert 0.01 < ink[0] and 0.5 * ink[0] < ink[1] < 1.5 * ink[0], ink  # not drawn over
     assert (tmp_path / '1' / 'faces.png').is_file()
+    # faces.png shows the frame drawn (found by its stamp), unless the job lost that frame
+    pictures = [t['faces_png'] for t in report['triggers']]
+    assert set(pictures) <= {'the frame drawn', 'a later frame'} and (
+        'the frame drawn' in pictures), pictures
 
 
 @pytest.mark.parametrize('camera, words', [('no_such_clip.avi', 'no such file'),

@@ -14,6 +14,7 @@ each of `--count` drawings. Exit codes: report.JOB_REASONS and COMMON_REASONS.
 """
 from __future__ import annotations
 
+import collections
 import dataclasses
 import os
 import pathlib
@@ -47,6 +48,7 @@ START_WAIT_S = 8.0     # the hardware reports a trajectory it took within ~1 s
 # --style dots: the pixel distance PD of the paper's reduction (Fig. 11) per --detail
 DOTS_PIXEL_DISTANCE = {'low': 14, 'medium': 10, 'high': 7}
 FRAME_WAIT_S = 5.0     # --camera: a frame for faces.png after the trigger
+RECENT_FRAMES = 45     # --camera: frames kept to find the one drawn (3 s at 15 Hz)
 CAMERA_RATE_HZ = 15.0  # --camera: frames per second of the stream (the twin's: sim time)
 SHEET_WAIT_S = 2.5      # sim_node sends its sheet once a second while the ink changes
 INK_TOLERANCE_MM = 1.0  # ink this close to the sitter's mask counts as the sitter's outline
@@ -70,6 +72,9 @@ class Observed:
     face_values: dict = dataclasses.field(default_factory=dict)   # with the last line art
     published: float = 0.0                 # face_edge_node's count of line art sent
     frame: Image | None = None             # --camera: the last camera frame
+    recent_frames: collections.deque = dataclasses.field(     # --camera: the last frames
+        default_factory=lambda: collections.deque(maxlen=RECENT_FRAMES))
+    edges_stamp: tuple | None = None       # (sec, nanosec) of the line art's frame
     rejected: str | None = None
     refused: str | None = None             # the hardware's command path refused a command
     refused_t: float | None = None
@@ -135,12 +140,14 @@ class DrawWatcher(Node):
 
     def _on_frame(self, msg):
         self.seen.frame = msg
+        self.seen.recent_frames.append(msg)
 
     def _on_edges(self, msg):
         from betty_vision import image_msg
         try:
             self.seen.edges = image_msg.to_gray8(msg)
             self.seen.edges_t = time.monotonic()
+            self.seen.edges_stamp = _stamp(msg)
         except ValueError as exc:
             self.get_logger().error(f'bad edge image: {exc}')
 
@@ -442,6 +449,8 @@ DRAWING_KEYS = ('faces', 'face_box', 'plan', 'robot_drawing_time_s', 'simulated_
 def _forget_drawing(seen):
     """What one drawing saw, cleared before the next (the stream and the link stay)."""
     seen.edges = seen.edges_t = seen.subject = seen.path = seen.path_t = None
+    seen.edges_stamp = None
+    seen.recent_frames.clear()
     seen.path_points, seen.trajectory_duration_s = None, 0.0
     seen.trajectory = seen.trajectory_t = seen.boxes = seen.rejected = None
     seen.hardware_time_s = []
@@ -474,17 +483,27 @@ def _stage_trigger(r, k) -> float:
     cv2.imwrite(str(out / 'edges.png'), seen.edges)
     if seen.subject is not None:
         cv2.imwrite(str(out / 'subject.png'), seen.subject.astype(np.uint8) * 255)
-    if seen.frame is None:         # a busy machine drops best-effort frames: one more look
+    # faces.png: the frame the line art was made of (same stamp), if this job got it too
+    frame = next((f for f in reversed(seen.recent_frames)
+                  if _stamp(f) == seen.edges_stamp), None)
+    report['triggers'][-1]['faces_png'] = ('the frame drawn' if frame is not None
+                                           else 'a later frame')
+    if frame is None and seen.frame is None:  # a busy machine drops best-effort frames
         w.watch_camera(True)
         job.spin_until(w, lambda: seen.frame is not None, FRAME_WAIT_S, procs)
         w.watch_camera(False)
-    if seen.frame is not None:
+    frame = frame if frame is not None else seen.frame
+    if frame is not None:
         from betty_vision import image_msg
         try:
-            _write_faces(r, image_msg.to_bgr8(seen.frame))
+            _write_faces(r, image_msg.to_bgr8(frame))
         except image_msg.ImageMessageError:
             pass
     return seen.edges_t
+
+
+def _stamp(msg) -> tuple:
+    return (msg.header.stamp.sec, msg.header.stamp.nanosec)
 
 
 def _stage_start(r):

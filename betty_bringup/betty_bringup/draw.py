@@ -71,7 +71,6 @@ class Observed:
     boxes: list | None = None              # every face box, largest first
     face_values: dict = dataclasses.field(default_factory=dict)   # with the last line art
     published: float = 0.0                 # face_edge_node's count of line art sent
-    frame: Image | None = None             # --camera: the last camera frame
     recent_frames: collections.deque = dataclasses.field(     # --camera: the last frames
         default_factory=lambda: collections.deque(maxlen=RECENT_FRAMES))
     edges_stamp: tuple | None = None       # (sec, nanosec) of the line art's frame
@@ -87,6 +86,11 @@ class Observed:
     collisions: list = dataclasses.field(default_factory=list)
     efforts: dict = dataclasses.field(default_factory=dict)
     joint_samples: list = dataclasses.field(default_factory=list)
+
+    @property
+    def frame(self) -> Image | None:
+        """--camera: the last camera frame."""
+        return self.recent_frames[-1] if self.recent_frames else None
 
 
 class DrawWatcher(Node):
@@ -139,7 +143,6 @@ class DrawWatcher(Node):
             self._frame_sub = None
 
     def _on_frame(self, msg):
-        self.seen.frame = msg
         self.seen.recent_frames.append(msg)
 
     def _on_edges(self, msg):
@@ -450,7 +453,6 @@ def _forget_drawing(seen):
     """What one drawing saw, cleared before the next (the stream and the link stay)."""
     seen.edges = seen.edges_t = seen.subject = seen.path = seen.path_t = None
     seen.edges_stamp = None
-    seen.recent_frames.clear()
     seen.path_points, seen.trajectory_duration_s = None, 0.0
     seen.trajectory = seen.trajectory_t = seen.boxes = seen.rejected = None
     seen.hardware_time_s = []
